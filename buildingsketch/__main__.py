@@ -1,0 +1,3 @@
+from buildingsketch.engine.cli import main
+
+raise SystemExit(main())
