@@ -1,0 +1,1 @@
+"""The engine: world, systems glue, plug-in API, recognition, geometry, input."""
