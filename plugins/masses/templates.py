@@ -101,6 +101,23 @@ def freeform_outline(rng: np.random.Generator):
         if (turn > 160).any():
             continue
         break
+    return _freeform_build(rng, n, v, curved)
+
+
+def _tangent_turn_ok(pieces, min_turn_deg: float = 30.0) -> bool:
+    """Every junction of consecutive pieces turns by at least min_turn_deg (a visible corner)."""
+    n = len(pieces)
+    for i in range(n):
+        a, b = pieces[i], pieces[(i + 1) % n]
+        t0 = a[-1] - a[-4]
+        t1 = b[3] - b[0]
+        c = np.dot(t0, t1) / (np.linalg.norm(t0) * np.linalg.norm(t1) + 1e-12)
+        if np.degrees(np.arccos(np.clip(c, -1, 1))) < min_turn_deg:
+            return False
+    return True
+
+
+def _freeform_build(rng, n, v, curved):
     size_target = rng.uniform(0.05, 0.6)
     pieces, labs = [], []
     for i in range(n):
@@ -133,6 +150,8 @@ def freeform_outline(rng: np.random.Generator):
             lab = LINE
         pieces.append(seg[:-1])
         labs.append(np.full(len(seg) - 1, lab, dtype=np.int8))
+    if not _tangent_turn_ok([np.vstack([p, v[(i + 1) % n][None]]) for i, p in enumerate(pieces)]):
+        return freeform_outline(rng)  # a corner got smoothed away by its arcs: draw another
     dense = np.concatenate(pieces + [v[:1]])
     lab = np.concatenate(labs + [labs[0][:1]])
     corner_idx = np.cumsum([0] + [len(p) for p in pieces[:-1]])
