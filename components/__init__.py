@@ -30,6 +30,8 @@ class Stroke:
     raw: np.ndarray | None = None
     closed: bool = False
     order: int = 0  # global drawing order (monotonic), for deterministic iteration
+    # While drawing: (t, pinch point, raw point) samples appended per frame; arrays on finish.
+    samples: list = field(default_factory=list)
 
     def __post_init__(self):
         self.points = _f32(self.points)

@@ -1,0 +1,219 @@
+"""The `buildingsketch` command line (interfaces.md).
+
+Bad input gives one line naming the file and what is wrong, exit status 2, no traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from importlib import resources
+
+EXIT_BAD_INPUT = 2
+
+
+class CLIError(Exception):
+    """A one-line user-facing error (exit status 2)."""
+
+
+def _user_errors():
+    from buildingsketch.engine.input.handframes import InputFileError
+    from buildingsketch.engine.recording import RecordingError
+    from buildingsketch.engine.scene import SceneError
+
+    return (InputFileError, RecordingError, SceneError, CLIError)
+
+
+def demo_session_path() -> str:
+    return str(resources.files("buildingsketch.assets") / "sessions" / "demo.bsrec")
+
+
+def write_outputs(engine, out: str, render: bool) -> list[str]:
+    """report.json always; model.glb / model.obj / renders where those subsystems exist.
+    Returns the list of things that could not be produced (never faked)."""
+    from buildingsketch.engine.report import build_report, write_report
+
+    os.makedirs(out, exist_ok=True)
+    missing = []
+    report = build_report(engine)
+    try:
+        from buildingsketch.engine import export
+    except ImportError:
+        missing.append("model.glb/model.obj (export is not implemented yet)")
+    else:
+        try:
+            export.write_glb(engine, os.path.join(out, "model.glb"))
+            export.write_obj(engine, os.path.join(out, "model.obj"))
+        except Exception as e:
+            missing.append(f"model export failed: {type(e).__name__}: {e}")
+    if render:
+        try:
+            from buildingsketch.engine import offscreen
+        except ImportError:
+            missing.append("render.png (the renderer is not implemented yet)")
+        else:
+            try:
+                report["renders"] = offscreen.render_pngs(engine, out)
+            except Exception as e:
+                missing.append(f"render failed: {type(e).__name__}: {e}")
+    report["missing_outputs"] = missing
+    write_report(report, os.path.join(out, "report.json"))
+    return missing
+
+
+def _summary(engine, out: str, missing: list[str], extra: list[str] = ()) -> None:
+    blocks = engine.blocks()
+    print(f"{len(blocks)} block(s), {len(engine.session.rejected)} rejected, "
+          f"{engine.session.frame_index + 1} frames; outputs in {out}/")
+    for e, p in blocks:
+        print(f"  #{e} {p.block_type:<9} conf {p.confidence:.2f}  {p.mesh.triangle_count:>6} tris  "
+              f"recognize {p.timings_ms.get('recognition', 0):.2f} ms  generate {p.timings_ms.get('generation', 0):.1f} ms")
+    for r in engine.session.rejected:
+        print(f"  rejected Generate #{r.entry}: {r.reason}")
+    for w in extra:
+        print(f"  warning: {w}")
+    for m in missing:
+        print(f"  missing: {m}")
+    print(f"  digest {engine.digest()}")
+
+
+def cmd_replay(args) -> int:
+    from buildingsketch.engine.runner import replay
+
+    res = replay(args.file)
+    try:
+        missing = write_outputs(res.engine, args.out, args.render)
+        warnings = list(res.warnings)
+        if res.recorded_digest and res.recorded_digest != res.engine.digest():
+            warnings.append(f"digest differs from the one recorded ({res.recorded_digest[:16]}...)")
+        _summary(res.engine, args.out, missing, warnings)
+    finally:
+        res.engine.close()
+    return 0
+
+
+def cmd_demo(args) -> int:
+    path = demo_session_path()
+    if not os.path.exists(path):
+        raise CLIError(f"{path}: bundled demo session is missing (run scripts/make_demo_session.py)")
+    args.file, args.render = path, True
+    print(f"replaying bundled session {os.path.basename(path)} headless")
+    return cmd_replay(args)
+
+
+def cmd_sketch(args) -> int:
+    from buildingsketch.engine.runner import sketch
+
+    res = sketch(args.file)
+    try:
+        missing = write_outputs(res.engine, args.out, args.render)
+        _summary(res.engine, args.out, missing)
+    finally:
+        res.engine.close()
+    return 0
+
+
+def cmd_plugins(args) -> int:
+    from buildingsketch.engine.plugin_api import default_registry
+
+    reg = default_registry()
+    rows = [{"name": t.name, "category": t.category, "provider": t.provider, "version": t.version,
+             "fits_onto": list(t.fits_onto), "description": t.description} for t in reg]
+    if args.json:
+        print(json.dumps({"plugins": rows, "errors": [{"plugin": e.plugin, "error": e.message} for e in reg.errors]},
+                         indent=1))
+        return 0
+    print(f"{'name':<12} {'category':<8} {'provider':<24} version")
+    for r in rows:
+        print(f"{r['name']:<12} {r['category']:<8} {r['provider']:<24} {r['version']}")
+    for e in reg.errors:
+        print(f"broken plug-in {e.plugin}: {e.message}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from buildingsketch.engine import bench
+
+    return bench.main(json_out=args.json, quick=args.quick, only=args.only)
+
+
+def cmd_train(args) -> int:
+    try:
+        from buildingsketch.engine.recognition import train
+    except ImportError as e:
+        raise CLIError(f"training needs the 'train' extra (pip install 'buildingsketch[train]'): {e}") from None
+    return int(train.run(args) or 0)
+
+
+def cmd_app(args) -> int:
+    name = args.command
+    try:
+        from buildingsketch.engine import apps
+    except ImportError:
+        raise CLIError(f"`buildingsketch {name}` is not implemented yet in this version") from None
+    return int(getattr(apps, f"run_{name}")(args) or 0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="buildingsketch", description="Freehand mid-air sketching of buildings.")
+    ap.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = ap.add_subparsers(dest="command")
+    p = sub.add_parser("demo", help="replay the bundled example session headless")
+    p.add_argument("--out", default="out")
+    p.set_defaults(fn=cmd_demo)
+    p = sub.add_parser("replay", help="replay a .bsrec recording or .jsonl hand-frame file")
+    p.add_argument("file")
+    p.add_argument("--out", required=True)
+    p.add_argument("--render", action="store_true")
+    p.set_defaults(fn=cmd_replay)
+    p = sub.add_parser("sketch", help="build a model from a strokes .json file, one Generate per entry")
+    p.add_argument("file")
+    p.add_argument("--out", required=True)
+    p.add_argument("--render", action="store_true")
+    p.set_defaults(fn=cmd_sketch)
+    p = sub.add_parser("plugins", help="list registered block types")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(fn=cmd_plugins)
+    p = sub.add_parser("bench", help="run the benchmark suite")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--only", action="append", help="run only these groups (engine, input, recognition, generation)")
+    p.set_defaults(fn=cmd_bench)
+    p = sub.add_parser("train", help="train the recognizer and segmenter (needs the 'train' extra)")
+    try:
+        from buildingsketch.engine.recognition import train as _train
+
+        _train.add_arguments(p)
+    except Exception:  # torch missing: the subcommand still exists and says what to install
+        pass
+    p.set_defaults(fn=cmd_train)
+    for name, helptext in (("desktop", "interactive desktop app (mouse)"), ("vr", "VR app (OpenVR + Leap Motion)")):
+        p = sub.add_parser(name, help=helptext)
+        p.add_argument("--record", help="record the session to this .bsrec file")
+        p.set_defaults(fn=cmd_app)
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.version:
+        from buildingsketch import __version__
+
+        print(f"buildingsketch {__version__}")
+        return 0
+    if not getattr(args, "fn", None):
+        ap.print_help()
+        return 0
+    try:
+        return args.fn(args)
+    except _user_errors() as e:
+        print(f"buildingsketch: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,180 @@
+"""User actions as command objects, so every action can be undone and redone.
+
+A command changes components through the engine (inside its world context) and knows how to
+reverse itself. Systems push commands; the `undo`/`redo` panel presses walk the stack. Flags
+(`Stroke.state`, `Primitive.alive`) are flipped rather than entities deleted, which keeps undo
+cheap and esper's query caches warm.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import esper
+
+from buildingsketch.components import Appearance, Primitive, Stroke, Transform
+
+
+class Command:
+    name = "command"
+
+    def do(self, engine) -> None:
+        raise NotImplementedError
+
+    def undo(self, engine) -> None:
+        raise NotImplementedError
+
+
+@dataclass
+class AddStroke(Command):
+    stroke: int
+    name: str = "add stroke"
+
+    def do(self, engine):
+        st = esper.component_for_entity(self.stroke, Stroke)
+        st.state = "done"
+        if self.stroke not in engine.session.pending_strokes:
+            engine.session.pending_strokes.append(self.stroke)
+
+    def undo(self, engine):
+        esper.component_for_entity(self.stroke, Stroke).state = "deleted"
+        if self.stroke in engine.session.pending_strokes:
+            engine.session.pending_strokes.remove(self.stroke)
+        engine.events.emit("stroke_deleted", self.stroke)
+
+
+@dataclass
+class DeleteStrokes(Command):
+    """Cancel (the last stroke) or a scribble (the strokes it covers)."""
+
+    strokes: list[int]
+    name: str = "delete strokes"
+    _pending_pos: dict[int, int] = field(default_factory=dict)
+
+    def do(self, engine):
+        pend = engine.session.pending_strokes
+        self._pending_pos = {s: pend.index(s) for s in self.strokes if s in pend}
+        for s in self.strokes:
+            esper.component_for_entity(s, Stroke).state = "deleted"
+            if s in pend:
+                pend.remove(s)
+            engine.events.emit("stroke_deleted", s)
+
+    def undo(self, engine):
+        pend = engine.session.pending_strokes
+        for s in self.strokes:
+            esper.component_for_entity(s, Stroke).state = "done"
+        for s, pos in sorted(self._pending_pos.items(), key=lambda kv: kv[1]):
+            pend.insert(pos, s)
+
+
+@dataclass
+class GenerateBlock(Command):
+    """The block already exists (created by the generation system); do/undo show and hide it."""
+
+    block: int
+    strokes: tuple[int, ...]
+    name: str = "generate block"
+
+    def do(self, engine):
+        p = esper.component_for_entity(self.block, Primitive)
+        p.alive, p.dirty = True, True
+        for s in self.strokes:
+            esper.component_for_entity(s, Stroke).state = "consumed"
+            if s in engine.session.pending_strokes:
+                engine.session.pending_strokes.remove(s)
+        engine.session.dirty_blocks.append(self.block)
+
+    def undo(self, engine):
+        p = esper.component_for_entity(self.block, Primitive)
+        p.alive, p.dirty = False, True
+        for s in self.strokes:
+            esper.component_for_entity(s, Stroke).state = "done"
+        engine.session.pending_strokes[:0] = [s for s in self.strokes if s not in engine.session.pending_strokes]
+        engine.session.dirty_blocks.append(self.block)
+        engine.events.emit("block_deleted", self.block)
+
+
+@dataclass
+class DeleteBlock(Command):
+    block: int
+    name: str = "delete block"
+
+    def do(self, engine):
+        p = esper.component_for_entity(self.block, Primitive)
+        p.alive, p.dirty = False, True
+        engine.session.dirty_blocks.append(self.block)
+        engine.events.emit("block_deleted", self.block)
+
+    def undo(self, engine):
+        p = esper.component_for_entity(self.block, Primitive)
+        p.alive, p.dirty = True, True
+        engine.session.dirty_blocks.append(self.block)
+
+
+@dataclass
+class MoveBlock(Command):
+    block: int
+    before: tuple[tuple[float, float, float], float]
+    after: tuple[tuple[float, float, float], float]
+    name: str = "move block"
+
+    def _apply(self, engine, pose):
+        tr = esper.component_for_entity(self.block, Transform)
+        tr.translation, tr.yaw = tuple(pose[0]), float(pose[1])
+        esper.component_for_entity(self.block, Primitive).dirty = True
+        engine.session.dirty_blocks.append(self.block)
+        engine.events.emit("block_moved", self.block)
+
+    def do(self, engine):
+        self._apply(engine, self.after)
+
+    def undo(self, engine):
+        self._apply(engine, self.before)
+
+
+@dataclass
+class SetAppearance(Command):
+    before: Appearance
+    after: Appearance
+    name: str = "set appearance"
+
+    def do(self, engine):
+        engine.session.appearance = Appearance(**self.after.as_dict())
+
+    def undo(self, engine):
+        engine.session.appearance = Appearance(**self.before.as_dict())
+
+
+class CommandStack:
+    def __init__(self, engine, limit: int = 1000):
+        self.engine = engine
+        self.done: list[Command] = []
+        self.undone: list[Command] = []
+        self.limit = limit
+
+    def push(self, cmd: Command) -> None:
+        """Do a command (the caller is inside the engine's world context)."""
+        cmd.do(self.engine)
+        self.done.append(cmd)
+        del self.done[:-self.limit]
+        self.undone.clear()
+
+    def undo(self) -> Command | None:
+        if not self.done:
+            self.engine.session.say("nothing to undo")
+            return None
+        cmd = self.done.pop()
+        cmd.undo(self.engine)
+        self.undone.append(cmd)
+        self.engine.session.say(f"undid {cmd.name}")
+        return cmd
+
+    def redo(self) -> Command | None:
+        if not self.undone:
+            self.engine.session.say("nothing to redo")
+            return None
+        cmd = self.undone.pop()
+        cmd.do(self.engine)
+        self.done.append(cmd)
+        self.engine.session.say(f"redid {cmd.name}")
+        return cmd

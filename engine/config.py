@@ -1,0 +1,31 @@
+"""Engine configuration: plain data, stored in every recording's header so a replay runs with the
+settings the session was made with."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+
+@dataclass
+class Config:
+    tick_hz: float = 90.0  # fixed simulation step when frames carry no usable time delta
+    drawing_hand: str = "right"
+    model_scale: float = 100.0  # real metres per workspace metre (1:100)
+    seed: int = 0
+    live_recognition_every: int = 9  # frames between `recognized` updates while drawing (10 Hz)
+    generation_worker: bool = True  # generate on a worker thread, applied one frame later
+    generation_latency_frames: int = 1  # fixed, so replays apply results on the same frame
+    min_stroke_points: int = 5
+    min_stroke_length: float = 0.01  # metres
+    pinch: dict[str, Any] = field(default_factory=dict)  # pinch detector overrides
+    pipeline: dict[str, Any] = field(default_factory=dict)  # stroke pipeline overrides
+    recognition_threshold: float | None = None  # None: the calibrated one shipped with the model
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any] | None) -> "Config":
+        d = d or {}
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in known})

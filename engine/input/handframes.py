@@ -1,0 +1,49 @@
+"""Hand-frame files (`.jsonl`, one frame per line; interfaces.md) -> InputFrames.
+
+Limits: 64 MiB per file, 1 MiB per line. Errors name the file and line and say what is wrong.
+Blank lines are skipped. Times must increase.
+"""
+from __future__ import annotations
+
+import json
+import os
+from typing import Iterator
+
+from buildingsketch.engine.input.frames import FrameError, InputFrame
+
+MAX_FILE = 64 << 20
+MAX_LINE = 1 << 20
+
+
+class InputFileError(ValueError):
+    """A one-line, user-facing description of what is wrong with an input file."""
+
+
+def read_handframes(path) -> Iterator[InputFrame]:
+    path = os.fspath(path)
+    try:
+        size = os.path.getsize(path)
+    except OSError as e:
+        raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
+    if size > MAX_FILE:
+        raise InputFileError(f"{path}: {size} bytes is over the {MAX_FILE >> 20} MiB limit for hand-frame files")
+    last_t = None
+    with open(path, "rb") as f:
+        for n, line in enumerate(f, 1):
+            if len(line) > MAX_LINE:
+                raise InputFileError(f"{path}:{n}: line longer than {MAX_LINE} bytes")
+            if not line.strip():
+                continue
+            try:
+                d = json.loads(line)
+                frame = InputFrame.from_record(d)
+            except UnicodeDecodeError:
+                raise InputFileError(f"{path}:{n}: not UTF-8 text") from None
+            except json.JSONDecodeError as e:
+                raise InputFileError(f"{path}:{n}: not JSON ({e.msg})") from None
+            except FrameError as e:
+                raise InputFileError(f"{path}:{n}: {e}") from None
+            if last_t is not None and frame.t <= last_t:
+                raise InputFileError(f"{path}:{n}: time {frame.t} does not increase (previous {last_t})")
+            last_t = frame.t
+            yield frame

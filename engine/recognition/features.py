@@ -1,0 +1,179 @@
+"""Input validation and feature extraction for the recognizer and the segmenter (numpy only).
+
+Classifier input (BuildingSketch §4.1): the strokes are concatenated into one sequence of points
+(x, y, z, s) with s the stroke index, normalised to zero mean and the unit sphere, keeping the up
+axis. To make it cheap and independent of the tracker's sampling, each stroke is first resampled
+by arc length (the whole drawing gets `seq_len(n_strokes)` points, at least 4 per stroke). Two
+canonicalisations remove nuisance variation before the network sees it:
+  * strokes are ordered by mean height, top first (BuildingSketch §4.3: "the top stroke can be
+    located according to their Y-positions"), so drawing order does not matter;
+  * the drawing is turned about Y so that its main horizontal axis is +x (PCA), sign fixed by
+    the third moment; yaw then barely matters.
+Per step features (CLS_FEATURES = 9): x, y, z, unit tangent (3), pen-down flag (first point of a
+stroke), pen-up flag (last point), stroke index / 4.
+
+Segmenter input: per-point features of one stroke in its own order (SEG_FEATURES), from arc-length
+neighbourhoods at several scales (turning angle and chord/path ratio), so a PointNet (per-point
+MLP + global max feature) can tell corners, lines and curves apart.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+CLS_FEATURES = 9
+MAX_STROKES = 12
+MAX_POINTS = 100_000
+SEG_SCALES = (0.006, 0.012, 0.02, 0.03, 0.045, 0.07, 0.1)
+SEG_FEATURES = 5 + 3 * len(SEG_SCALES)
+SEG_MAX_POINTS = 500
+
+
+def seq_len(n_strokes: int) -> int:
+    return int(min(96, 56 + 8 * n_strokes))
+
+
+def as_strokes(strokes) -> list[np.ndarray]:
+    """Validate and clean strokes: a list of (N, 3) array-likes. Non-finite points are dropped,
+    consecutive duplicate points are kept (they do not matter after resampling). Raises
+    ValueError for the wrong structure; returns possibly-empty arrays for degenerate input."""
+    if isinstance(strokes, np.ndarray) and strokes.ndim == 2:
+        strokes = [strokes]
+    if strokes is None or isinstance(strokes, (str, bytes)):
+        raise ValueError("strokes must be a list of (N, 3) arrays")
+    try:
+        items = list(strokes)
+    except TypeError:
+        raise ValueError("strokes must be a list of (N, 3) arrays") from None
+    out = []
+    total = 0
+    for i, s in enumerate(items):
+        try:
+            a = np.asarray(s, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"stroke {i} is not numeric") from None
+        if a.size == 0:
+            continue
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise ValueError(f"stroke {i} must have shape (N, 3), got {a.shape}")
+        a = a[np.isfinite(a).all(axis=1)]
+        total += len(a)
+        if total > MAX_POINTS:
+            raise ValueError(f"too many points (more than {MAX_POINTS})")
+        if len(a):
+            out.append(a)
+    return out
+
+
+def _resample(p: np.ndarray, n: int) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] <= 0:
+        return np.repeat(p[:1], n, axis=0)
+    t = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
+
+
+def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
+    """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
+    recognise (no points, no extent, too many strokes)."""
+    strokes = [s for s in strokes if len(s) >= 1]
+    if not strokes or len(strokes) > MAX_STROKES:
+        return None
+    lengths = np.array([np.linalg.norm(np.diff(s, axis=0), axis=1).sum() if len(s) > 1 else 0.0
+                        for s in strokes])
+    allp = np.concatenate(strokes)
+    extent = float(np.ptp(allp, axis=0).max())
+    if not np.isfinite(extent) or extent < 1e-4:
+        return None
+    # order by mean height, top first (stable for ties)
+    order = np.argsort(-np.array([s[:, 1].mean() for s in strokes]), kind="stable")
+    strokes = [strokes[i] for i in order]
+    lengths = lengths[order]
+    n = len(strokes)
+    T = seq_len(n)
+    base = 4
+    free = T - base * n
+    share = lengths / lengths.sum() if lengths.sum() > 0 else np.full(n, 1.0 / n)
+    counts = base + np.floor(share * free).astype(int)
+    counts[np.argmax(share)] += T - counts.sum()
+    pts, first, last, sidx = [], [], [], []
+    for i, (s, c) in enumerate(zip(strokes, counts)):
+        r = _resample(s, int(c))
+        pts.append(r)
+        f = np.zeros(c)
+        f[0] = 1
+        lst = np.zeros(c)
+        lst[-1] = 1
+        first.append(f)
+        last.append(lst)
+        sidx.append(np.full(c, i / 4.0))
+    p = np.concatenate(pts)
+    p = p - p.mean(axis=0)
+    # yaw canonicalisation (PCA in x-z), keeping Y up
+    xz = p[:, [0, 2]]
+    cov = xz.T @ xz
+    w, v = np.linalg.eigh(cov)
+    ax = v[:, 1]
+    u = xz @ ax
+    if np.sum(u ** 3) < 0:
+        ax = -ax
+    rot = np.array([[ax[0], -ax[1]], [ax[1], ax[0]]])  # columns: new x, new z (proper rotation)
+    xz = xz @ rot
+    p = np.stack([xz[:, 0], p[:, 1], xz[:, 1]], 1)
+    r = np.sqrt((p ** 2).sum(axis=1)).max()
+    p = p / max(r, 1e-9)
+    # tangents within each stroke
+    tang = np.zeros_like(p)
+    o = 0
+    for c in counts:
+        q = p[o:o + c]
+        d = np.gradient(q, axis=0) if c > 1 else np.zeros_like(q)
+        nd = np.linalg.norm(d, axis=1, keepdims=True)
+        tang[o:o + c] = np.where(nd > 1e-9, d / np.maximum(nd, 1e-12), 0.0)
+        o += c
+    feats = np.concatenate([p, tang, np.concatenate(first)[:, None], np.concatenate(last)[:, None],
+                            np.concatenate(sidx)[:, None]], axis=1)
+    return feats.astype(np.float32)
+
+
+def seg_subsample(n: int) -> np.ndarray:
+    """Indices of at most SEG_MAX_POINTS points spread evenly over a stroke of n points."""
+    if n <= SEG_MAX_POINTS:
+        return np.arange(n)
+    return np.round(np.linspace(0, n - 1, SEG_MAX_POINTS)).astype(np.int64)
+
+
+def segment_features(points: np.ndarray) -> np.ndarray:
+    """(N, SEG_FEATURES) float32 per-point features for one stroke (N >= 2, finite)."""
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    L = max(s[-1], 1e-9)
+    c = p - p.mean(axis=0)
+    r = max(np.sqrt((c ** 2).sum(axis=1)).max(), 1e-9)
+    c = c / r
+    frac = s / L
+    feats = [c, frac[:, None], np.minimum(frac, 1 - frac)[:, None]]
+
+    def at(t):
+        t = np.clip(t, 0.0, L)
+        return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
+
+    for sc in SEG_SCALES:
+        d = sc * L
+        a = at(s - d) - p
+        b = at(s + d) - p
+        na = np.linalg.norm(a, axis=1)
+        nb = np.linalg.norm(b, axis=1)
+        cosang = np.sum(a * b, axis=1) / np.maximum(na * nb, 1e-12)
+        cosang = np.where((na > 1e-9) & (nb > 1e-9), cosang, -1.0)
+        chord = np.linalg.norm(at(s + d) - at(s - d), axis=1)
+        span = np.minimum(s + d, L) - np.maximum(s - d, 0.0)
+        ratio = np.where(span > 1e-9, chord / np.maximum(span, 1e-12), 1.0)
+        # bending away from a straight line relative to the scale: how far the point is from the
+        # chord of its neighbourhood
+        mid = 0.5 * (at(s - d) + at(s + d))
+        dev = np.linalg.norm(p - mid, axis=1) / d
+        feats += [cosang[:, None], ratio[:, None], np.minimum(dev, 2.0)[:, None]]
+    return np.concatenate(feats, axis=1).astype(np.float32)

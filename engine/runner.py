@@ -1,0 +1,104 @@
+"""Headless runs: replay a recording or hand-frame file, build a model from a sketch file."""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from buildingsketch.engine.config import Config
+from buildingsketch.engine.input.frames import InputFrame
+from buildingsketch.engine.input.handframes import InputFileError, read_handframes
+from buildingsketch.engine.recording import RecordingError, read_recording
+from buildingsketch.engine.world import Engine
+
+MAX_SKETCH_FILE = 64 << 20
+
+
+@dataclass
+class RunResult:
+    engine: Engine
+    warnings: list[str] = field(default_factory=list)
+    recorded_digest: str | None = None
+
+
+def replay(path, config: Config | None = None, registry=None, recognizer=None) -> RunResult:
+    """Re-run every system on a recording's (or .jsonl file's) frames."""
+    path = os.fspath(path)
+    if path.endswith(".jsonl"):
+        frames = list(read_handframes(path))
+        if not frames:
+            raise InputFileError(f"{path}: no frames")
+        eng = Engine(config or Config(), registry=registry, recognizer=recognizer)
+        eng.run(frames)
+        return RunResult(eng)
+    rec = read_recording(path)
+    cfg = config or Config.from_dict(rec.header.get("config"))
+    eng = Engine(cfg, registry=registry, recognizer=recognizer)
+    warnings = list(rec.warnings)
+    want_plugins = rec.header.get("plugins") or {}
+    have = eng.registry.versions()
+    for name, ver in sorted(want_plugins.items()):
+        if have.get(name) != ver:
+            warnings.append(f"recorded with plug-in {name} {ver}, replaying with {have.get(name, 'none')}")
+    eng.run(rec.frames)
+    return RunResult(eng, warnings, rec.digest)
+
+
+def _parse_sketch(path: str) -> list[dict]:
+    try:
+        if os.path.getsize(path) > MAX_SKETCH_FILE:
+            raise InputFileError(f"{path}: file is over the {MAX_SKETCH_FILE >> 20} MiB limit")
+        with open(path, "rb") as f:
+            doc = json.loads(f.read())
+    except OSError as e:
+        raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputFileError(f"{path}: not JSON ({getattr(e, 'msg', e)})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("blocks"), list):
+        raise InputFileError(f"{path}: expected an object with a 'blocks' list")
+    entries = []
+    for i, b in enumerate(doc["blocks"]):
+        if not isinstance(b, dict) or not isinstance(b.get("strokes"), list) or not b["strokes"]:
+            raise InputFileError(f"{path}: blocks[{i}] needs a non-empty 'strokes' list")
+        strokes = []
+        for j, st in enumerate(b["strokes"]):
+            try:
+                a = np.asarray(st, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] is not a list of [x, y, z] points") from None
+            if a.ndim != 2 or a.shape[1] != 3 or len(a) == 0:
+                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] is not a list of [x, y, z] points")
+            if not np.isfinite(a).all():
+                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] has NaN or infinite coordinates")
+            strokes.append(a.astype(np.float32))
+        app = b.get("appearance")
+        if app is not None and not isinstance(app, dict):
+            raise InputFileError(f"{path}: blocks[{i}].appearance must be an object")
+        entries.append({"strokes": strokes, "appearance": app})
+    return entries
+
+
+def sketch(path, config: Config | None = None, registry=None, recognizer=None) -> RunResult:
+    """One Generate press per entry, through the same systems as the interactive path."""
+    path = os.fspath(path)
+    entries = _parse_sketch(path)
+    eng = Engine(config or Config(), registry=registry, recognizer=recognizer)
+    run_entries(eng, entries)
+    return RunResult(eng)
+
+
+def run_entries(eng: Engine, entries: list[dict]) -> None:
+    dt = 1.0 / eng.config.tick_hz
+    t = 0.0
+    for entry in entries:
+        for st in entry["strokes"]:
+            times = t + dt * np.arange(len(st))
+            eng.session.injected.append((np.asarray(st, dtype=np.float32), times))
+            t = float(times[-1]) + dt
+        t += dt
+        eng.step(InputFrame(t=t, appearance=entry.get("appearance")))
+        t += dt
+        eng.step(InputFrame(t=t, press="generate"))
+    eng.finish()

@@ -1,0 +1,217 @@
+"""The Engine: one esper world, the fixed system order, and the frame loop.
+
+esper 3 keeps its world in module globals; every Engine gets a world of its own name and switches
+to it (and back) around anything that touches esper, so engines in one process never share
+entities. Time advances only with input frames.
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import itertools
+import logging
+import threading
+from typing import Iterable, Iterator
+
+import esper
+import msgpack
+import numpy as np
+
+from buildingsketch.components import Hierarchy, Primitive, Stroke, Transform
+from buildingsketch.engine.config import Config
+from buildingsketch.engine.events import EventBus
+from buildingsketch.engine.input.frames import InputFrame
+from buildingsketch.engine.plugin_api import Registry, default_registry
+from buildingsketch.engine.session import Session
+
+log = logging.getLogger("buildingsketch")
+_world_ids = itertools.count(1)
+_esper_lock = threading.RLock()  # esper's globals are process-wide: one engine active at a time
+
+# The declared system order (lower runs first). Every system is an esper.Processor.
+SYSTEM_ORDER = (
+    "input", "pinch", "capture", "recognition", "generation", "hierarchy", "widgets", "render",
+)
+
+
+def _build_systems(engine: "Engine") -> list:
+    from buildingsketch.systems.capture import CaptureSystem
+    from buildingsketch.systems.generation import GenerationSystem
+    from buildingsketch.systems.hierarchy import HierarchySystem
+    from buildingsketch.systems.input import InputSystem
+    from buildingsketch.systems.pinch import PinchSystem
+    from buildingsketch.systems.recognition import RecognitionSystem
+    from buildingsketch.systems.render import RenderSystem
+    from buildingsketch.systems.widgets import WidgetSystem
+
+    classes = {"input": InputSystem, "pinch": PinchSystem, "capture": CaptureSystem,
+               "recognition": RecognitionSystem, "generation": GenerationSystem,
+               "hierarchy": HierarchySystem, "widgets": WidgetSystem, "render": RenderSystem}
+    return [classes[name](engine) for name in SYSTEM_ORDER]
+
+
+class Engine:
+    """A running session. Feed it InputFrames with `step`; read blocks with `blocks()`."""
+
+    def __init__(self, config: Config | None = None, registry: Registry | None = None,
+                 recognizer=None, renderer=None):
+        self.config = config or Config()
+        self.registry = registry if registry is not None else default_registry()
+        self.events = EventBus()
+        self.world_name = f"buildingsketch-{next(_world_ids)}"
+        self._recognizer = recognizer
+        self.renderer = renderer  # set by apps that draw; the render system is a no-op without one
+        self.recorder = None  # a RecordingWriter while recording
+        self.rng = np.random.default_rng(self.config.seed)
+        self.closed = False
+        from buildingsketch.engine.commands import CommandStack
+
+        self.commands = CommandStack(self)
+        with self.active():
+            self.session_entity = esper.create_entity(Session())
+            self.session: Session = esper.component_for_entity(self.session_entity, Session)
+            self.systems = _build_systems(self)
+            for prio, system in enumerate(self.systems):
+                esper.add_processor(system, priority=len(self.systems) - prio)
+        for err in self.registry.errors:
+            self.session.say(str(err))
+
+    # -- world context -----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def active(self) -> Iterator[None]:
+        """Switch esper to this engine's world for the duration of the block."""
+        if self.closed:
+            raise RuntimeError("engine is closed")
+        with _esper_lock:
+            previous = esper.current_world
+            esper.switch_world(self.world_name)
+            try:
+                yield
+            finally:
+                esper.switch_world(previous)
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        for s in self.systems:
+            close = getattr(s, "close", None)
+            if close:
+                close()
+        if self.recorder is not None:
+            self.stop_recording()
+        with _esper_lock:
+            if esper.current_world == self.world_name:
+                esper.switch_world("default")
+            esper.delete_world(self.world_name)
+        self.closed = True
+
+    def __enter__(self) -> "Engine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- recognizer (loaded lazily: tests that never recognize never load a model) -----------
+    @property
+    def recognizer(self):
+        if self._recognizer is None:
+            from buildingsketch.engine.recognition import Recognizer
+
+            self._recognizer = Recognizer(self.registry, threads=1)
+        return self._recognizer
+
+    # -- frame loop --------------------------------------------------------------------------
+    def step(self, frame: InputFrame) -> None:
+        s = self.session
+        dt = 1.0 / self.config.tick_hz
+        if s.frame is not None:
+            delta = frame.t - s.frame.t
+            if delta <= 0:
+                raise ValueError(f"frame time {frame.t} does not increase (previous {s.frame.t})")
+            dt = delta
+        s.frame, s.dt = frame, dt
+        s.frame_index += 1
+        if self.recorder is not None:
+            self.recorder.write_frame(frame)
+        with self.active():
+            esper.process(dt)
+
+    def run(self, frames: Iterable[InputFrame]) -> None:
+        for f in frames:
+            self.step(f)
+        self.finish()
+
+    def finish(self) -> None:
+        """Apply everything still in flight (end of a replay or a script)."""
+        gen = self.systems[SYSTEM_ORDER.index("generation")]
+        with self.active():
+            gen.drain()
+            self.systems[SYSTEM_ORDER.index("hierarchy")].process(0.0)
+
+    # -- recording ---------------------------------------------------------------------------
+    def start_recording(self, path) -> None:
+        from buildingsketch.engine.recording import RecordingWriter
+
+        self.recorder = RecordingWriter(path, self.recording_header())
+
+    def stop_recording(self) -> None:
+        if self.recorder is not None:
+            self.finish()
+            self.recorder.close(self.digest())
+            self.recorder = None
+
+    def recording_header(self) -> dict:
+        from buildingsketch import __version__
+
+        models = {}
+        if self._recognizer is not None or self.registry:
+            try:
+                models = self.recognizer.model_hashes()
+            except Exception as e:  # no models: recorded as such; replay checks the same way
+                models = {"error": f"{type(e).__name__}: {e}"}
+        return {"engine": __version__, "plugins": self.registry.versions(), "models": models,
+                "config": self.config.to_dict(), "seed": int(self.config.seed)}
+
+    # -- queries -----------------------------------------------------------------------------
+    def component(self, entity: int, ctype):
+        with self.active():
+            return esper.component_for_entity(entity, ctype)
+
+    def try_component(self, entity: int, ctype):
+        with self.active():
+            return esper.try_component(entity, ctype)
+
+    def blocks(self, alive_only: bool = True) -> list[tuple[int, Primitive]]:
+        """Blocks in creation order."""
+        out = []
+        with self.active():
+            for e in self.session.blocks:
+                p = esper.component_for_entity(e, Primitive)
+                if p.alive or not alive_only:
+                    out.append((e, p))
+        return out
+
+    def strokes(self, states: tuple[str, ...] = ("drawing", "done", "consumed")) -> list[tuple[int, Stroke]]:
+        with self.active():
+            items = [(e, s) for e, s in esper.get_component(Stroke) if s.state in states]
+        return sorted(items, key=lambda es: es[1].order)
+
+    def digest(self) -> str:
+        """sha256 over the world state that matters: strokes, blocks, meshes, hierarchy."""
+        h = hashlib.sha256()
+        for e, st in self.strokes(states=("done", "consumed", "drawing")):
+            h.update(msgpack.packb([e, st.state, st.hand, st.order, st.closed]))
+            h.update(st.points.tobytes())
+        with self.active():
+            for e in self.session.blocks:
+                p = esper.component_for_entity(e, Primitive)
+                hi = esper.component_for_entity(e, Hierarchy)
+                tr = esper.component_for_entity(e, Transform)
+                h.update(msgpack.packb([e, p.block_type, p.alive, p.params, float(p.base_y), float(p.top_y),
+                                        list(p.stroke_ids), p.appearance.as_dict(), hi.parent,
+                                        list(hi.children), hi.tree, list(tr.translation), tr.yaw]))
+                h.update(np.ascontiguousarray(p.footprint, dtype=np.float64).tobytes())
+                p.mesh.digest_update(h)
+            for r in self.session.rejected:
+                h.update(msgpack.packb([r.entry, r.reason, list(r.stroke_ids)]))
+        return h.hexdigest()

@@ -1,0 +1,140 @@
+"""Generation system: recognized strokes -> a block, by the block type's plug-in.
+
+Generators run on a worker thread so a slow one does not stall the frame loop; the result is
+applied exactly `generation_latency_frames` frames after the request (waiting for it then if
+needed), in request order, so a replay applies every block on the same frame and the digest is
+the same. A generator that raises is reported by name and isolated: no block, strokes kept.
+"""
+from __future__ import annotations
+
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+
+import esper
+import numpy as np
+
+from buildingsketch.components import Hierarchy, Primitive, Rejection, Stroke, Transform
+from buildingsketch.engine.commands import GenerateBlock
+from buildingsketch.engine.mesh import Mesh
+from buildingsketch.engine.placement import placed_footprint, placed_levels
+from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Generated, PluginError, Rejected
+from buildingsketch.engine.session import GenerateRequest
+from buildingsketch.systems import System
+
+
+def run_generator(block_type, ctx: GenerateContext) -> tuple[str, object, float]:
+    """Call a plug-in's generator and check what it returns. Never raises."""
+    t0 = time.perf_counter()
+    try:
+        out = block_type.generate(ctx)
+        if not isinstance(out, Generated) or not isinstance(out.mesh, Mesh):
+            raise PluginError(block_type.name, f"generator returned {type(out).__name__}, not Generated")
+        if out.mesh.triangle_count == 0 or not np.isfinite(out.mesh.vertices).all():
+            raise PluginError(block_type.name, "generator returned an empty or non-finite mesh")
+        result = ("ok", out)
+    except Rejected as e:
+        result = ("rejected", str(e) or "rejected by generator")
+    except PluginError as e:
+        result = ("error", e)
+    except Exception as e:  # a third party's bug: isolate it
+        result = ("error", PluginError(block_type.name, f"generator raised {type(e).__name__}: {e}"))
+    return result[0], result[1], (time.perf_counter() - t0) * 1000.0
+
+
+class GenerationSystem(System):
+    name = "generation"
+
+    def __init__(self, engine):
+        super().__init__(engine)
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix="generate") if engine.config.generation_worker else None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def process(self, dt: float) -> None:
+        s = self.session
+        while s.generate_requests:
+            self._submit(s.generate_requests.pop(0))
+        due = s.frame_index - self.engine.config.generation_latency_frames
+        while s.in_flight and s.in_flight[0][2] <= due:
+            self._apply(*s.in_flight.pop(0)[:2])
+
+    def drain(self) -> None:
+        s = self.session
+        while s.generate_requests:
+            self._submit(s.generate_requests.pop(0))
+        while s.in_flight:
+            self._apply(*s.in_flight.pop(0)[:2])
+
+    def block_infos(self) -> list[BlockInfo]:
+        out = []
+        for e in self.session.blocks:
+            p = esper.component_for_entity(e, Primitive)
+            if not p.alive:
+                continue
+            tr = esper.component_for_entity(e, Transform)
+            base, top = placed_levels(p, tr)
+            cat = self.engine.registry[p.block_type].category if p.block_type in self.engine.registry else "other"
+            out.append(BlockInfo(e, p.block_type, cat, placed_footprint(p, tr), base, top, p.params))
+        return out
+
+    def _reject(self, req: GenerateRequest, reason: str) -> None:
+        r = Rejection(req.entry, reason, req.stroke_ids)
+        self.session.rejected.append(r)
+        self.session.say(f"Generate #{req.entry}: {reason}")
+        self.engine.events.emit("block_rejected", r)
+
+    def _submit(self, req: GenerateRequest) -> None:
+        s = self.session
+        if req.label is None:
+            if "error" in req.scores:
+                self._reject(req, str(req.scores["error"]))
+            else:
+                best = max(req.scores.items(), key=lambda kv: kv[1], default=("none", 0.0))
+                self._reject(req, f"unrecognized strokes (best: {best[0]} {best[1]:.2f})")
+            return
+        if req.label not in self.engine.registry:
+            self._reject(req, f"no plug-in provides block type {req.label!r}")
+            return
+        strokes = [esper.component_for_entity(e, Stroke) for e in req.stroke_ids]
+        rec = self.engine._recognizer
+        ctx = GenerateContext(
+            strokes=[st.points.copy() for st in strokes],
+            raw_strokes=[st.raw.copy() for st in strokes],
+            appearance=req.appearance.as_dict(),
+            blocks=tuple(self.block_infos()),
+            model_scale=self.engine.config.model_scale,
+            rng=np.random.default_rng([self.engine.config.seed, req.entry]),
+            segment=getattr(rec, "segment", None),
+        )
+        bt = self.engine.registry[req.label]
+        if self._pool is not None:
+            fut = self._pool.submit(run_generator, bt, ctx)
+        else:
+            fut = Future()
+            fut.set_result(run_generator(bt, ctx))
+        s.in_flight.append((req, fut, s.frame_index))
+
+    def _apply(self, req: GenerateRequest, fut: Future) -> None:
+        status, out, ms = fut.result()
+        if status == "rejected":
+            self._reject(req, f"{req.label}: {out}")
+            return
+        if status == "error":
+            self.engine.events.emit("plugin_error", out)
+            self._reject(req, str(out))
+            return
+        g: Generated = out
+        prim = Primitive(
+            block_type=req.label, params=g.params, mesh=g.mesh,
+            footprint=np.asarray(g.footprint, dtype=np.float64).reshape(-1, 2),
+            base_y=float(g.base_y), top_y=float(g.top_y), confidence=req.confidence,
+            stroke_ids=req.stroke_ids, appearance=req.appearance,
+            timings_ms={"recognition": round(req.recognition_ms, 3), "generation": round(ms, 3)})
+        parent = g.parent if g.parent in self.session.blocks else None
+        e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent))
+        self.session.blocks.append(e)
+        self.engine.commands.push(GenerateBlock(e, req.stroke_ids))
+        self.engine.events.emit("block_generated", e)

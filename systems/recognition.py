@@ -1,0 +1,72 @@
+"""Recognition system: what do the strokes mean?
+
+While the user draws, it recognizes the pending strokes plus the open one every
+`live_recognition_every` frames and emits `recognized`, so the user sees the type before pressing
+Generate. On Generate it recognizes the strokes drawn since the last Generate and queues a
+GenerateRequest for the generation system. An unrecognized result still becomes a request (with
+label None): the generation system reports it and keeps the strokes.
+"""
+from __future__ import annotations
+
+import time
+
+import esper
+import numpy as np
+
+from buildingsketch.components import Appearance, Stroke
+from buildingsketch.engine.session import GenerateRequest
+from buildingsketch.systems import System
+
+
+class RecognitionSystem(System):
+    name = "recognition"
+
+    def __init__(self, engine):
+        super().__init__(engine)
+        self._since_live = 0
+
+    def _predict(self, strokes: list[np.ndarray]):
+        return self.engine.recognizer.predict(strokes)
+
+    def process(self, dt: float) -> None:
+        s = self.session
+        if s.press == "generate":
+            self._generate()
+            return
+        if s.active_stroke is None:
+            self._since_live = 0
+            return
+        self._since_live += 1
+        if self._since_live < self.engine.config.live_recognition_every:
+            return
+        self._since_live = 0
+        strokes = [esper.component_for_entity(e, Stroke).points for e in s.pending_strokes]
+        open_pts = np.array([x[1] for x in esper.component_for_entity(s.active_stroke, Stroke).samples], dtype=np.float32)
+        if len(open_pts) < 5:
+            return
+        try:
+            pred = self._predict(strokes + [open_pts])
+        except Exception as e:  # never break the frame loop for a live preview
+            s.say(f"live recognition unavailable: {type(e).__name__}: {e}")
+            return
+        s.live_prediction = pred
+        self.engine.events.emit("recognized", pred)
+
+    def _generate(self) -> None:
+        s = self.session
+        if not s.pending_strokes:
+            s.say("generate: no strokes drawn since the last Generate")
+            return
+        s.entry_counter += 1
+        ids = tuple(s.pending_strokes)
+        strokes = [esper.component_for_entity(e, Stroke).points for e in ids]
+        t0 = time.perf_counter()
+        try:
+            pred = self._predict(strokes)
+            label, conf, scores = pred.label, float(pred.confidence), dict(pred.scores)
+        except Exception as e:
+            label, conf, scores = None, 0.0, {"error": f"recognizer unavailable: {type(e).__name__}: {e}"}
+        ms = (time.perf_counter() - t0) * 1000.0
+        s.generate_requests.append(GenerateRequest(
+            entry=s.entry_counter, stroke_ids=ids, label=label, confidence=conf, scores=scores,
+            appearance=Appearance(**s.appearance.as_dict()), recognition_ms=ms, frame=s.frame_index))

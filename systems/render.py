@@ -1,0 +1,31 @@
+"""Render system: hands changed meshes to the engine's renderer, then draws a frame.
+
+Works on change: only blocks listed in `session.dirty_blocks` (structural changes) or
+`session.redraw` (a block dragged by a widget) are re-uploaded. Headless tools (replay, tests, bench) run without a renderer, and this system then costs nothing.
+A renderer is any object with `update_block(entity, mesh, alive)` and `draw(engine)`.
+"""
+from __future__ import annotations
+
+import esper
+
+from buildingsketch.components import Primitive, Transform
+from buildingsketch.engine.placement import placed_mesh
+from buildingsketch.systems import System
+
+
+class RenderSystem(System):
+    name = "render"
+
+    def process(self, dt: float) -> None:
+        s = self.session
+        changed = list(dict.fromkeys(s.dirty_blocks + s.redraw))
+        s.dirty_blocks.clear()
+        s.redraw.clear()
+        r = self.engine.renderer
+        if r is None:
+            return
+        for e in changed:
+            p = esper.component_for_entity(e, Primitive)
+            r.update_block(e, placed_mesh(p, esper.component_for_entity(e, Transform)), p.alive)
+            p.dirty = False
+        r.draw(self.engine)
