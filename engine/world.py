@@ -146,7 +146,8 @@ class Engine:
         gen = self.systems[SYSTEM_ORDER.index("generation")]
         with self.active():
             gen.drain()
-            self.systems[SYSTEM_ORDER.index("hierarchy")].process(0.0)
+            for name in ("hierarchy", "render"):
+                self.systems[SYSTEM_ORDER.index(name)].process(0.0)
 
     # -- recording ---------------------------------------------------------------------------
     def start_recording(self, path) -> None:
