@@ -42,6 +42,16 @@ def replay(path, config: Config | None = None, registry=None, recognizer=None) -
     for name, ver in sorted(want_plugins.items()):
         if have.get(name) != ver:
             warnings.append(f"recorded with plug-in {name} {ver}, replaying with {have.get(name, 'none')}")
+    want_models = rec.header.get("models") or {}
+    if want_models and "error" not in want_models:
+        try:
+            have_models = eng.recognizer.model_hashes()
+        except Exception as e:
+            have_models = {"error": str(e)}
+        for name, h in sorted(want_models.items()):
+            if have_models.get(name) != h:
+                warnings.append(f"recorded with model {name} {str(h)[:12]}, replaying with "
+                                f"{str(have_models.get(name, 'none'))[:12]}: results may differ")
     eng.run(rec.frames)
     return RunResult(eng, warnings, rec.digest)
 
