@@ -156,24 +156,21 @@ def segment_features(points: np.ndarray) -> np.ndarray:
     frac = s / L
     feats = [c, frac[:, None], np.minimum(frac, 1 - frac)[:, None]]
 
-    def at(t):
-        t = np.clip(t, 0.0, L)
-        return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
-
-    for sc in SEG_SCALES:
-        d = sc * L
-        a = at(s - d) - p
-        b = at(s + d) - p
-        na = np.linalg.norm(a, axis=1)
-        nb = np.linalg.norm(b, axis=1)
-        cosang = np.sum(a * b, axis=1) / np.maximum(na * nb, 1e-12)
-        cosang = np.where((na > 1e-9) & (nb > 1e-9), cosang, -1.0)
-        chord = np.linalg.norm(at(s + d) - at(s - d), axis=1)
-        span = np.minimum(s + d, L) - np.maximum(s - d, 0.0)
-        ratio = np.where(span > 1e-9, chord / np.maximum(span, 1e-12), 1.0)
-        # bending away from a straight line relative to the scale: how far the point is from the
-        # chord of its neighbourhood
-        mid = 0.5 * (at(s - d) + at(s + d))
-        dev = np.linalg.norm(p - mid, axis=1) / d
-        feats += [cosang[:, None], ratio[:, None], np.minimum(dev, 2.0)[:, None]]
+    k = len(SEG_SCALES)
+    d = np.asarray(SEG_SCALES)[:, None] * L  # (k, 1)
+    tt = np.concatenate([(s[None] - d).ravel(), (s[None] + d).ravel()])
+    tt = np.clip(tt, 0.0, L)
+    q = np.stack([np.interp(tt, s, p[:, j]) for j in range(3)], -1).reshape(2, k, n, 3)
+    pa, pb = q[0], q[1]
+    a = pa - p[None]
+    b = pb - p[None]
+    na = np.linalg.norm(a, axis=2)
+    nb = np.linalg.norm(b, axis=2)
+    cosang = np.where((na > 1e-9) & (nb > 1e-9), np.sum(a * b, axis=2) / np.maximum(na * nb, 1e-12), -1.0)
+    chord = np.linalg.norm(pb - pa, axis=2)
+    span = np.minimum(s[None] + d, L) - np.maximum(s[None] - d, 0.0)
+    ratio = np.where(span > 1e-9, chord / np.maximum(span, 1e-12), 1.0)
+    # how far the point is from the chord of its neighbourhood, relative to the scale
+    dev = np.minimum(np.linalg.norm(p[None] - 0.5 * (pa + pb), axis=2) / d, 2.0)
+    feats.append(np.stack([cosang, ratio, dev], -1).transpose(1, 0, 2).reshape(n, 3 * k))
     return np.concatenate(feats, axis=1).astype(np.float32)

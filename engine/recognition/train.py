@@ -1,0 +1,602 @@
+"""Training for the recognizer and the segmenter (`buildingsketch train`; needs torch).
+
+    buildingsketch train [--out DIR] [--seed 0] [--quick] [--minutes 10]
+
+1. Data, all from the registry: every registered type's template, augmented (augment.py, train
+   level); `__none__` negatives (augment.negative: two blocks at once, truncated outlines,
+   scribbles, line bundles); and `--aux` auxiliary shape families (random 3-D polylines and
+   curves, each family a fixed random shape plus per-sample variation). The auxiliary families
+   are never predicted: they teach the embedding to separate shapes in general, so that a
+   third-party type's prototype lands in its own place (see docs/recognition.md).
+2. The classifier: LSTM(9 -> 64) over the resampled sequence, [last output, mean output] ->
+   FC 64 -> leaky ReLU -> FC 32 -> L2 normalisation = the embedding; a cosine head (CosFace,
+   scale 16, margin 0.15), cross entropy, Adam (BuildingSketch §4.1, 5.1).
+3. The segmenter: PointNet (per-point MLP 26-64-64, global max feature 128, per-point head
+   192-64-3) on labelled top outlines (freeform 70%, cuboid and cylinder 15% each), padded to
+   500 points with a mask (BuildingSketch §4.2).
+4. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
+   confidence threshold on held-out samples plus negatives, evaluate on a separate held-out test
+   set (its own seeds, harder noise) and write metrics.json, confusion.png and SHA256SUMS.
+Deterministic for a seed (single thread).
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from buildingsketch.engine.recognition import augment as aug
+from buildingsketch.engine.recognition import features as F
+from buildingsketch.engine.recognition.runtime import NONE_CLASS, clean_runs, model_dir
+
+DIM = 32
+HIDDEN = 64
+SCALE = 16.0
+MARGIN = 0.15
+
+
+# ----------------------------------------------------------------------------- data
+def aux_family(seed: int):
+    """A random shape family: fixed control shape, per-sample variation. -> f(rng) strokes."""
+    from buildingsketch.plugins._sketch import densify, sample
+
+    r = np.random.default_rng(seed)
+    n_strokes = int(r.choice([1, 2, 3], p=[0.6, 0.3, 0.1]))
+    shapes = []
+    for _ in range(n_strokes):
+        k = int(r.integers(3, 8))
+        ctrl = r.uniform(-0.5, 0.5, (k, 3))
+        if r.random() < 0.3:  # flatten into a random plane: many drawings are planar
+            nrm = r.normal(size=3)
+            nrm /= np.linalg.norm(nrm)
+            ctrl -= np.outer(ctrl @ nrm, nrm)
+        closed = r.random() < 0.2
+        if closed:
+            ctrl = np.vstack([ctrl, ctrl[:1]])
+        shapes.append((ctrl, r.random() < 0.5))
+
+    def f(rng: np.random.Generator):
+        size = rng.uniform(0.05, 0.6)
+        yaw = rng.uniform(0, 2 * np.pi)
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+        origin = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0.05, 0.6), rng.uniform(-0.3, 0.3)])
+        out = []
+        for ctrl, smooth in shapes:
+            p = ctrl + rng.normal(scale=0.04, size=ctrl.shape)
+            if smooth:
+                t = np.linspace(0, 1, len(p))
+                tt = np.linspace(0, 1, 200)
+                p = np.stack([np.interp(tt, t, p[:, j]) for j in range(3)], 1)
+                for _ in range(6):  # Chaikin-like smoothing
+                    p[1:-1] = 0.25 * p[:-2] + 0.5 * p[1:-1] + 0.25 * p[2:]
+                corners = []
+            else:
+                corners = None
+            dense, vidx = densify(p * size)
+            corners = list(vidx[1:-1]) if corners is None else []
+            out.append(sample(dense @ R.T + origin, corners, rng, size=size))
+        return out
+
+    return f
+
+
+def _progress(it, total, desc, enabled=True):
+    if not enabled:
+        return it
+    try:
+        from tqdm import tqdm
+
+        return tqdm(it, total=total, desc=desc, leave=False, file=sys.stderr, mininterval=1.0)
+    except ImportError:
+        return it
+
+
+def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: int, n_neg: int,
+                         level: str, progress=True):
+    """Lists of (features (T, 9), class index). Classes: registry names, __none__, aux_*."""
+    types = list(reg)
+    names = [t.name for t in types] + [NONE_CLASS]
+    jobs = [(i, per_class) for i in range(len(types))] + [(len(types), n_neg)]
+    fams = [aux_family(seed * 7919 + 100 + a) for a in range(n_aux)]
+    names += [f"aux_{a}" for a in range(n_aux)]
+    jobs += [(len(types) + 1 + a, per_aux) for a in range(n_aux)]
+
+    def sample_fn(i, rng):
+        return types[i].template(rng), types[i].category
+
+    X, Y = [], []
+    total = sum(n for _, n in jobs)
+    bar = _progress(range(total), total, f"data[{level}]", progress)
+    it = iter(bar)
+    for c, n in jobs:
+        rng = np.random.default_rng([seed, 17, c])
+        for _ in range(n):
+            next(it, None)
+            if c < len(types):
+                s = aug.augment(types[c].template(rng), rng, types[c].category, level)
+            elif c == len(types):
+                s = aug.augment(aug.negative(rng, sample_fn, len(types)), rng, "other", level)
+            else:
+                s = aug.augment(fams[c - len(types) - 1](rng), rng, "other", level)
+            f = F.classifier_features(F.as_strokes(s))
+            if f is not None:
+                X.append(f)
+                Y.append(c)
+    return X, np.asarray(Y), names
+
+
+def make_segmentation_data(seed: int, n: int, level: str, progress=True):
+    from buildingsketch.engine.recognition.data import segmentation_sample
+
+    rng = np.random.default_rng([seed, 29])
+    X, Y, P = [], [], []
+    for _ in _progress(range(n), n, f"seg[{level}]", progress):
+        p, lab = segmentation_sample(rng, level)
+        idx = F.seg_subsample(len(p))
+        X.append(F.segment_features(p[idx]))
+        Y.append(lab[idx])
+        P.append((p, lab))
+    return X, Y, P
+
+
+# ----------------------------------------------------------------------------- models
+def _torch_models():
+    import torch
+    from torch import nn
+
+    class Embedder(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.lstm = nn.LSTM(F.CLS_FEATURES, HIDDEN, batch_first=True)
+            self.fc1 = nn.Linear(2 * HIDDEN, 64)
+            self.fc2 = nn.Linear(64, DIM)
+            self.act = nn.LeakyReLU(0.1)
+
+        def forward(self, x):
+            o, _ = self.lstm(x)
+            h = torch.cat([o[:, -1], o.mean(dim=1)], dim=1)
+            e = self.fc2(self.act(self.fc1(h)))
+            return e / torch.sqrt((e * e).sum(dim=1, keepdim=True) + 1e-12)
+
+    class PointNetSeg(nn.Module):
+        def __init__(self):
+            super().__init__()
+            a = nn.LeakyReLU(0.1)
+            self.local = nn.Sequential(nn.Linear(F.SEG_FEATURES, 64), a, nn.Linear(64, 64), a)
+            self.glob = nn.Sequential(nn.Linear(64, 128), a)
+            self.head = nn.Sequential(nn.Linear(192, 64), a, nn.Linear(64, 3))
+
+        def forward(self, x, mask):
+            loc = self.local(x)
+            g = self.glob(loc) - (1.0 - mask.unsqueeze(-1)) * 1e4
+            g = g.max(dim=1, keepdim=True).values
+            g = g * torch.ones_like(loc[..., :1])
+            return self.head(torch.cat([loc, g], dim=-1))
+
+    return Embedder, PointNetSeg
+
+
+def _batches_by_length(X, Y, batch, rng):
+    by = {}
+    for i, x in enumerate(X):
+        by.setdefault(len(x), []).append(i)
+    out = []
+    for T, idx in by.items():
+        idx = np.asarray(idx)
+        rng.shuffle(idx)
+        for k in range(0, len(idx), batch):
+            out.append(idx[k:k + batch])
+    order = rng.permutation(len(out))
+    return [out[i] for i in order]
+
+
+def train_classifier(X, Y, n_classes, seed, epochs, deadline, progress=True, log=print):
+    import torch
+
+    Embedder, _ = _torch_models()
+    torch.manual_seed(seed)
+    model = Embedder()
+    W = torch.nn.Parameter(torch.randn(n_classes, DIM) * 0.1)
+    opt = torch.optim.Adam(list(model.parameters()) + [W], lr=2e-3)
+    rng = np.random.default_rng([seed, 3])
+    steps_per_epoch = len(_batches_by_length(X, Y, 64, np.random.default_rng(0)))
+    total = epochs * steps_per_epoch
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=total, pct_start=0.1)
+    Yt = torch.as_tensor(Y)
+    history = []
+    step = 0
+    for ep in range(epochs):
+        model.train()
+        batches = _batches_by_length(X, Y, 64, rng)
+        tot, correct, n = 0.0, 0, 0
+        for b in _progress(batches, len(batches), f"classifier {ep + 1}/{epochs}", progress):
+            x = torch.from_numpy(np.stack([X[i] for i in b]))
+            y = Yt[b]
+            e = model(x)
+            cos = e @ torch.nn.functional.normalize(W, dim=1).T
+            logits = SCALE * (cos - MARGIN * torch.nn.functional.one_hot(y, n_classes))
+            loss = torch.nn.functional.cross_entropy(logits, y)
+            opt.zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(list(model.parameters()) + [W], 5.0)
+            opt.step()
+            if step < total - 1:
+                sched.step()
+            step += 1
+            tot += float(loss) * len(b)
+            correct += int((cos.argmax(1) == y).sum())
+            n += len(b)
+        history.append({"epoch": ep + 1, "loss": tot / n, "train_acc": correct / n})
+        log(f"classifier epoch {ep + 1}: loss {tot / n:.4f} acc {correct / n:.4f}")
+        if time.time() > deadline:
+            log("classifier: time budget reached")
+            break
+    model.eval()
+    return model, torch.nn.functional.normalize(W.detach(), dim=1).numpy(), history
+
+
+def _pad(Xs, Ys, idx):
+    n = max(len(Xs[i]) for i in idx)
+    x = np.zeros((len(idx), n, F.SEG_FEATURES), np.float32)
+    m = np.zeros((len(idx), n), np.float32)
+    y = np.zeros((len(idx), n), np.int64)
+    for k, i in enumerate(idx):
+        L = len(Xs[i])
+        x[k, :L] = Xs[i]
+        m[k, :L] = 1
+        y[k, :L] = Ys[i]
+    return x, m, y
+
+
+def train_segmenter(X, Y, seed, epochs, deadline, progress=True, log=print):
+    import torch
+
+    _, PointNetSeg = _torch_models()
+    torch.manual_seed(seed + 1)
+    model = PointNetSeg()
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3)
+    rng = np.random.default_rng([seed, 5])
+    bs = 32
+    nb = (len(X) + bs - 1) // bs
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=epochs * nb, pct_start=0.1)
+    lengths = np.array([len(x) for x in X])
+    history = []
+    step = 0
+    for ep in range(epochs):
+        model.train()
+        # batches of similar length (less padding), in random order
+        order = np.argsort(lengths + rng.uniform(0, 60, len(X)))
+        batches = [order[k:k + bs] for k in range(0, len(order), bs)]
+        rng.shuffle(batches)
+        tot, corr, cnt = 0.0, 0, 0
+        for b in _progress(batches, len(batches), f"segmenter {ep + 1}/{epochs}", progress):
+            x, m, y = _pad(X, Y, b)
+            x, m, y = torch.from_numpy(x), torch.from_numpy(m), torch.from_numpy(y)
+            logits = model(x, m)
+            l = torch.nn.functional.cross_entropy(logits.reshape(-1, 3), y.reshape(-1), reduction="none")
+            mm = m.reshape(-1)
+            loss = (l * mm).sum() / mm.sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if step < epochs * nb - 1:
+                sched.step()
+            step += 1
+            tot += float(loss) * float(mm.sum())
+            corr += int(((logits.argmax(-1) == y).float() * m).sum())
+            cnt += int(mm.sum())
+        history.append({"epoch": ep + 1, "loss": tot / cnt, "train_point_acc": corr / cnt})
+        log(f"segmenter epoch {ep + 1}: loss {tot / cnt:.4f} point acc {corr / cnt:.4f}")
+        if time.time() > deadline:
+            log("segmenter: time budget reached")
+            break
+    model.eval()
+    return model, history
+
+
+# ----------------------------------------------------------------------------- export
+def _export(model, args, path: Path, input_names, dynamic_axes, output_names):
+    import onnx
+    import torch
+
+    tmp = path.with_suffix(".tmp.onnx")
+    with torch.no_grad():
+        torch.onnx.export(model, args, str(tmp), input_names=input_names, output_names=output_names,
+                          dynamic_axes=dynamic_axes, opset_version=17, dynamo=False,
+                          do_constant_folding=True)
+    m = onnx.load(str(tmp))
+    onnx.checker.check_model(m)
+    for inp in m.graph.input:
+        dims = inp.type.tensor_type.shape.dim
+        for ax in dynamic_axes.get(inp.name, {}):
+            if not dims[ax].dim_param:
+                raise RuntimeError(f"{path.name}: input {inp.name} axis {ax} is static after export")
+    m.producer_name = "buildingsketch-train"
+    onnx.save_model(m, str(path), save_as_external_data=False)
+    tmp.unlink()
+    data = path.with_suffix(".onnx.data")
+    if data.exists():
+        raise RuntimeError(f"{path.name}: exporter wrote external data")
+
+
+def export_models(emb, seg, out: Path, log=print):
+    import onnxruntime as ort
+    import torch
+
+    out.mkdir(parents=True, exist_ok=True)
+    _export(emb, (torch.zeros(1, 64, F.CLS_FEATURES),), out / "recognizer.onnx", ["x"],
+            {"x": {0: "batch", 1: "seq"}, "embedding": {0: "batch"}}, ["embedding"])
+    _export(seg, (torch.zeros(1, 100, F.SEG_FEATURES), torch.ones(1, 100)), out / "segmenter.onnx",
+            ["x", "mask"], {"x": {0: "batch", 1: "points"}, "mask": {0: "batch", 1: "points"},
+                            "logits": {0: "batch", 1: "points"}}, ["logits"])
+    # check onnxruntime against torch at several lengths
+    rng = np.random.default_rng(0)
+    worst = {"recognizer": 0.0, "segmenter": 0.0}
+    s1 = ort.InferenceSession(str(out / "recognizer.onnx"), providers=["CPUExecutionProvider"])
+    s2 = ort.InferenceSession(str(out / "segmenter.onnx"), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        for T in (1, 8, 64, 96, 300):
+            x = rng.normal(size=(2, T, F.CLS_FEATURES)).astype(np.float32)
+            d = np.abs(s1.run(None, {"x": x})[0] - emb(torch.from_numpy(x)).numpy()).max()
+            worst["recognizer"] = max(worst["recognizer"], float(d))
+        for N in (1, 3, 100, 500):
+            x = rng.normal(size=(1, N, F.SEG_FEATURES)).astype(np.float32)
+            m = np.ones((1, N), np.float32)
+            d = np.abs(s2.run(None, {"x": x, "mask": m})[0] - seg(torch.from_numpy(x), torch.from_numpy(m)).numpy()).max()
+            worst["segmenter"] = max(worst["segmenter"], float(d))
+    log(f"onnx vs torch max abs diff: {worst}")
+    if max(worst.values()) > 1e-4:
+        raise RuntimeError(f"ONNX export differs from torch: {worst}")
+    return worst
+
+
+# ----------------------------------------------------------------------------- evaluation
+def calibrate_threshold(conf_pos, correct, conf_neg):
+    """Threshold maximising (accepted-and-correct positives + rejected negatives) / 2, with at
+    least 99% of correct positives accepted."""
+    conf_pos = np.asarray(conf_pos)
+    correct = np.asarray(correct, bool)
+    conf_neg = np.asarray(conf_neg)
+    cands = np.unique(np.concatenate([conf_pos, conf_neg, [0.0]]))
+    best, best_t = -1.0, 0.0
+    floor = np.quantile(conf_pos[correct], 0.01) if correct.any() else 0.0
+    for t in cands:
+        if t > floor:
+            break
+        acc = (correct & (conf_pos >= t)).mean()
+        rej = (conf_neg < t).mean() if len(conf_neg) else 1.0
+        score = 0.5 * (acc + rej)
+        if score > best:
+            best, best_t = score, float(t)
+    return best_t
+
+
+def _confusion_png(cm, rows, cols, path: Path, title: str):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(1 + 0.6 * len(cols), 1 + 0.5 * len(rows)))
+        norm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
+        ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
+        ax.set_xticks(range(len(cols)), cols, rotation=45, ha="right")
+        ax.set_yticks(range(len(rows)), rows)
+        for i in range(cm.shape[0]):
+            for j in range(cm.shape[1]):
+                if cm[i, j]:
+                    ax.text(j, i, int(cm[i, j]), ha="center", va="center", fontsize=7,
+                            color="white" if norm[i, j] > 0.5 else "black")
+        ax.set_xlabel("predicted")
+        ax.set_ylabel("true")
+        ax.set_title(title, fontsize=9)
+        fig.tight_layout()
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+    except ImportError:
+        from PIL import Image
+
+        norm = cm / np.maximum(cm.sum(axis=1, keepdims=True), 1)
+        img = (255 * (1 - norm)).astype(np.uint8)
+        Image.fromarray(img).resize((40 * cm.shape[1], 40 * cm.shape[0]), Image.NEAREST).save(path)
+
+
+def evaluate(out: Path, reg, seed: int, n_test: int, n_neg: int, n_seg: int, progress=True, log=print):
+    """Calibrate the threshold (its own seeds) and measure everything on the held-out test set
+    (other seeds, harder noise) through the exported ONNX models. Updates recognizer.json."""
+    from buildingsketch.engine.recognition import runtime, straw
+    from buildingsketch.engine.recognition.data import segmentation_sample
+
+    meta_path = out / "recognizer.json"
+    meta = json.loads(meta_path.read_text())
+    meta["threshold"] = 0.0
+    meta_path.write_text(json.dumps(meta))
+    runtime._PROTO_CACHE.clear()
+    rec = runtime.Recognizer(reg, threads=1, models=out)
+    names = rec.names
+    types = list(reg)
+
+    def sample_fn(i, rng):
+        return types[i].template(rng), types[i].category
+
+    def pos_set(base, n, level):
+        S, Y = [], []
+        for i, t in enumerate(types):
+            rng = np.random.default_rng([base, 41, i])
+            for _ in range(n):
+                S.append(aug.augment(t.template(rng), rng, t.category, level))
+                Y.append(i)
+        return S, np.asarray(Y)
+
+    def neg_set(base, n, level):
+        rng = np.random.default_rng([base, 43])
+        return [aug.augment(aug.negative(rng, sample_fn, len(types)), rng, "other", level) for _ in range(n)]
+
+    # calibration split (seed + 500), test split (seed + 1000), both at the harder test level
+    cs, cy = pos_set(seed + 500, max(50, n_test // 2), "test")
+    cn = neg_set(seed + 500, n_neg, "test")
+    cp = rec.predict_many(cs)
+    pn = rec.predict_many(cn)
+    conf = np.array([max(p.scores.values()) for p in cp])
+    best = np.array([max(p.scores, key=p.scores.get) for p in cp])
+    correct = best == np.array([names[i] for i in cy])
+    nconf = np.array([max(p.scores.values()) if p.scores else 0.0 for p in pn])
+    thr = calibrate_threshold(conf, correct, nconf)
+    meta["threshold"] = thr
+    meta_path.write_text(json.dumps(meta))
+    rec.threshold = thr
+    log(f"calibrated threshold {thr:.3f}")
+
+    ts, ty = pos_set(seed + 1000, n_test, "test")
+    tn = neg_set(seed + 1000, n_neg, "test")
+    t0 = time.perf_counter()
+    tp = rec.predict_many(ts)
+    log(f"held-out prediction: {(time.perf_counter() - t0) / len(ts) * 1000:.3f} ms/sample (batched)")
+    tnp = rec.predict_many(tn)
+    cols = names + ["(none)"]
+    cm = np.zeros((len(names), len(cols)), np.int64)
+    argmax_ok = []
+    for p, y in zip(tp, ty):
+        j = names.index(p.label) if p.label is not None else len(names)
+        cm[y, j] += 1
+        argmax_ok.append(max(p.scores, key=p.scores.get) == names[y])
+    per_class = {n: float(cm[i, i] / max(cm[i].sum(), 1)) for i, n in enumerate(names)}
+    acc = float(np.trace(cm[:, :len(names)]) / cm.sum())
+    neg_rej = float(np.mean([p.label is None for p in tnp]))
+    # training-distribution accuracy (train-level noise, fresh seeds)
+    trs, trY = pos_set(seed + 2000, max(30, n_test // 5), "train")
+    trp = rec.predict_many(trs)
+    train_acc = float(np.mean([p.label == names[y] for p, y in zip(trp, trY)]))
+
+    # segmentation
+    rng = np.random.default_rng([seed + 1000, 47])
+    segs = [segmentation_sample(rng, "test") for _ in range(n_seg)]
+    res = {}
+    for meth in ("pointnet", "pointnet_raw", "straw"):
+        pt_ok, pt_n, full = 0, 0, 0
+        conf3 = np.zeros((3, 3), np.int64)
+        for p, lab in segs:
+            if meth == "straw":
+                pr = straw.segment(p)
+            else:
+                pr = rec.segment(p, clean=(meth == "pointnet"))
+            pt_ok += int((pr == lab).sum())
+            pt_n += len(lab)
+            full += int((pr == lab).all())
+            np.add.at(conf3, (lab, pr), 1)
+        res[meth] = {"point_accuracy": pt_ok / pt_n, "stroke_fully_correct": full / len(segs),
+                     "confusion": conf3.tolist()}
+    log(f"held-out accuracy {acc:.4f} (argmax {np.mean(argmax_ok):.4f}), negatives rejected {neg_rej:.3f}, "
+        f"segmentation {res['pointnet']['point_accuracy']:.4f} (straw {res['straw']['point_accuracy']:.4f})")
+    _confusion_png(cm, names, cols, out / "confusion.png",
+                   f"held-out (test noise), n={int(cm.sum())}, acc={acc:.4f}, threshold={thr:.2f}")
+    return {
+        "classes": names,
+        "heldout_accuracy": acc,
+        "heldout_argmax_accuracy": float(np.mean(argmax_ok)),
+        "heldout_samples": int(cm.sum()),
+        "per_class_accuracy": per_class,
+        "confusion_matrix": {"rows": names, "cols": cols, "counts": cm.tolist()},
+        "train_level_accuracy": train_acc,
+        "threshold": thr,
+        "calibration": {"positives": len(cs), "negatives": len(cn),
+                        "positives_accepted": float(np.mean(conf >= thr)),
+                        "negatives_rejected": float(np.mean(nconf < thr))},
+        "heldout_negatives_rejected": neg_rej,
+        "heldout_negatives": len(tn),
+        "segmentation": {"heldout_strokes": n_seg, "labels": ["corner", "line", "curve"], **res},
+    }
+
+
+# ----------------------------------------------------------------------------- CLI
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=None, help="output folder (default: the package's assets/models)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--quick", action="store_true", help="tiny data and few epochs (smoke test)")
+    parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget for training")
+    parser.add_argument("--per-class", type=int, default=2400)
+    parser.add_argument("--aux", type=int, default=64, help="auxiliary shape families")
+    parser.add_argument("--epochs", type=int, default=14)
+    parser.add_argument("--seg-samples", type=int, default=6000)
+    parser.add_argument("--seg-epochs", type=int, default=20)
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def run(args) -> int:
+    import torch
+
+    torch.set_num_threads(1)
+    torch.use_deterministic_algorithms(True)
+    from buildingsketch.engine.recognition.data import builtin_registry
+
+    t_start = time.time()
+    out = Path(args.out) if args.out is not None else model_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    progress = not args.no_progress
+    q = args.quick
+    per_class = 60 if q else args.per_class
+    n_aux = 8 if q else args.aux
+    per_aux = 20 if q else max(40, args.per_class // 30)
+    n_neg = 100 if q else args.per_class
+    epochs = 2 if q else args.epochs
+    seg_n = 200 if q else args.seg_samples
+    seg_epochs = 2 if q else args.seg_epochs
+    budget = args.minutes * 60
+    log_lines = []
+
+    def log(msg):
+        log_lines.append(msg)
+        print(msg, file=sys.stderr, flush=True)
+
+    reg = builtin_registry()
+    if len(reg) == 0:
+        log("no registered block types")
+        return 2
+    log(f"training on {len(reg)} types: {', '.join(reg.names)}")
+    X, Y, cls_names = make_classifier_data(reg, args.seed, per_class, n_aux, per_aux, n_neg, "train", progress)
+    log(f"classifier data: {len(X)} samples, {len(cls_names)} classes ({time.time() - t_start:.0f} s)")
+    SX, SY, _ = make_segmentation_data(args.seed, seg_n, "train", progress)
+    log(f"segmentation data: {len(SX)} strokes ({time.time() - t_start:.0f} s)")
+    remaining = budget - (time.time() - t_start)
+    emb, W, hist_c = train_classifier(X, Y, len(cls_names), args.seed, epochs,
+                                      time.time() + 0.6 * remaining, progress, log)
+    seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
+    diffs = export_models(emb, seg, out, log)
+    meta = {"format": 1, "dim": DIM, "scale": SCALE, "margin": MARGIN, "hidden": HIDDEN,
+            "classes": cls_names[:len(reg) + 1], "weights": np.round(W[:len(reg) + 1], 6).tolist(),
+            "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
+    (out / "recognizer.json").write_text(json.dumps(meta))
+    n_test = 40 if q else 300
+    metrics = evaluate(out, reg, args.seed, n_test, 60 if q else 600, 60 if q else 400, progress, log)
+    metrics.update({
+        "seed": args.seed, "quick": bool(q), "train_seconds": round(time.time() - t_start, 1),
+        "classifier": {"samples": len(X), "classes_trained": len(cls_names), "aux_families": n_aux,
+                       "history": hist_c, "params": int(sum(p.numel() for p in emb.parameters()))},
+        "segmenter": {"samples": len(SX), "history": hist_s,
+                      "params": int(sum(p.numel() for p in seg.parameters()))},
+        "onnx_vs_torch_max_abs_diff": diffs,
+    })
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    sums = []
+    for name in ("recognizer.onnx", "recognizer.json", "segmenter.onnx"):
+        sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
+    (out / "SHA256SUMS").write_text("\n".join(sums) + "\n")
+    log(f"wrote {out} in {time.time() - t_start:.0f} s")
+    return 0
+
+
+def train_main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="buildingsketch train", description=__doc__.split("\n")[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(train_main())
