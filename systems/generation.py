@@ -47,6 +47,7 @@ class GenerationSystem(System):
     def __init__(self, engine):
         super().__init__(engine)
         self._pool = ThreadPoolExecutor(1, thread_name_prefix="generate") if engine.config.generation_worker else None
+        self._infos: dict[int, tuple[tuple, BlockInfo]] = {}  # block -> (pose, info) cache
 
     def close(self) -> None:
         if self._pool is not None:
@@ -75,9 +76,13 @@ class GenerationSystem(System):
             if not p.alive:
                 continue
             tr = esper.component_for_entity(e, Transform)
-            base, top = placed_levels(p, tr)
-            cat = self.engine.registry[p.block_type].category if p.block_type in self.engine.registry else "other"
-            out.append(BlockInfo(e, p.block_type, cat, placed_footprint(p, tr), base, top, p.params))
+            pose = (tr.translation, tr.yaw)
+            cached = self._infos.get(e)
+            if cached is None or cached[0] != pose:
+                base, top = placed_levels(p, tr)
+                cat = self.engine.registry[p.block_type].category if p.block_type in self.engine.registry else "other"
+                cached = self._infos[e] = (pose, BlockInfo(e, p.block_type, cat, placed_footprint(p, tr), base, top, p.params))
+            out.append(cached[1])
         return out
 
     def _reject(self, req: GenerateRequest, reason: str) -> None:

@@ -19,6 +19,10 @@ class HierarchySystem(System):
     name = "hierarchy"
     touch = 0.002  # 2 mm in the workspace (20 cm at 1:100)
 
+    def __init__(self, engine):
+        super().__init__(engine)
+        self._boxes: dict[int, np.ndarray] = {}  # alive block -> placed (2, 3) bounding box
+
     def process(self, dt: float) -> None:
         s = self.session
         if not s.dirty_blocks:
@@ -41,19 +45,19 @@ class HierarchySystem(System):
             ph = esper.component_for_entity(h.parent, Hierarchy)
             if e in ph.children:
                 ph.children.remove(e)
+        self._boxes.pop(e, None)
         if not p.alive:
             return
         if h.parent is not None and not esper.component_for_entity(h.parent, Primitive).alive:
             h.parent = None
-        if h.parent is None:
-            box = self._bbox(e)
-            for other in self.session.blocks:
-                if other == e or not esper.component_for_entity(other, Primitive).alive:
-                    continue
-                ob = self._bbox(other)
-                if (box[0] <= ob[1] + self.touch).all() and (ob[0] <= box[1] + self.touch).all():
-                    h.parent = other
-                    break
+        box = self._bbox(e)
+        if h.parent is None and self._boxes:
+            ids = np.fromiter(self._boxes, dtype=np.int64)
+            boxes = np.stack(list(self._boxes.values()))
+            touching = ((box[0] <= boxes[:, 1] + self.touch) & (boxes[:, 0] <= box[1] + self.touch)).all(axis=1)
+            if touching.any():
+                h.parent = int(ids[touching][0])  # the earliest such block: dict order is creation order
+        self._boxes[e] = box
         if h.parent is not None:
             ph = esper.component_for_entity(h.parent, Hierarchy)
             ph.children.append(e)
