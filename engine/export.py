@@ -103,7 +103,7 @@ def meshes_to_glb_bytes(items: Iterable[tuple[str, Mesh, dict]], scale: float = 
             materials[key] = len(gltf.materials) - 1
         return materials[key]
 
-    nodes = []
+    nodes, all_extras = [], []
     for name, mesh, extras in items:
         if mesh is None or not len(mesh.faces):
             continue
@@ -128,6 +128,7 @@ def meshes_to_glb_bytes(items: Iterable[tuple[str, Mesh, dict]], scale: float = 
         gltf.meshes.append(g.Mesh(name=name, primitives=prims, extras=extras))
         gltf.nodes.append(g.Node(name=name, mesh=len(gltf.meshes) - 1, extras=extras))
         nodes.append(len(gltf.nodes) - 1)
+        all_extras.append(extras)
 
     gltf.scenes.append(g.Scene(name="buildingsketch", nodes=nodes or None))
     gltf.scene = 0
@@ -136,15 +137,22 @@ def meshes_to_glb_bytes(items: Iterable[tuple[str, Mesh, dict]], scale: float = 
             blob.append(0)
         gltf.buffers.append(g.Buffer(byteLength=len(blob)))
         gltf.set_binary_blob(bytes(blob))
-    return _glb(gltf, bytes(blob))
+    return _glb(gltf, bytes(blob), all_extras)
 
 
-def _glb(gltf, blob: bytes) -> bytes:
+def _glb(gltf, blob: bytes, extras: list[dict]) -> bytes:
     """Serialize to GLB ourselves: JSON chunk padded with spaces, BIN chunk (if any) with zeros.
-    (pygltflib's own writer is fine too; this keeps the empty-scene case free of a 0-byte buffer.)"""
+    pygltflib's JSON drops None / empty values even inside extras, so the extras (node i and
+    mesh i belong to item i) are put back verbatim; there is never a 0-byte buffer."""
     import struct
 
     d = json.loads(gltf.to_json())
+    for key in ("nodes", "meshes"):
+        for obj, ex in zip(d.get(key, []), extras):
+            if ex:
+                obj["extras"] = ex
+            else:
+                obj.pop("extras", None)
     js = json.dumps(d, separators=(",", ":")).encode("utf-8")
     js += b" " * (-len(js) % 4)
     chunks = struct.pack("<I4s", len(js), b"JSON") + js

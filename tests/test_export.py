@@ -121,6 +121,10 @@ def test_pure_bytes_function_multi_material():
     assert len(g.meshes[0].primitives) == 3
     assert {x.name for x in g.materials} == {"wall_brick", "roof", "glass"}
     assert g.nodes[0].extras["params"] == {"v": 2.0}
+    # extras survive verbatim (pygltflib alone would drop None / empty values)
+    g2 = pygltflib.GLTF2.load_from_bytes(export.meshes_to_glb_bytes(
+        [("a", m, {"params": {"none": None, "empty": [], "nan": float("nan"), "t": (1, 2)}})]))
+    assert g2.nodes[0].extras["params"] == {"none": None, "empty": [], "nan": None, "t": [1, 2]}
     assert len(data) % 4 == 0
 
 
