@@ -193,13 +193,13 @@ def meshes_to_obj_text(items: Iterable[tuple[str, Mesh, dict]], scale: float = 1
         wall = wall_kind(app) if isinstance(app, dict) else DEFAULT_WALL
         lines.append(f"o {name}")
         v = mesh.vertices.astype(np.float64) * scale
-        lines.extend(f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v)
+        lines.append(("v %.6f %.6f %.6f\n" * len(v) % tuple(v.ravel().tolist()))[:-1])
         for mid in np.unique(mesh.materials):
             key = material_key(int(mid), wall)
             keys.setdefault(key, (key, int(mid), wall))
             lines.append(f"usemtl {key}")
             f = mesh.faces[mesh.materials == mid] + base
-            lines.extend(f"f {a} {b} {c}" for a, b, c in f)
+            lines.append(("f %d %d %d\n" * len(f) % tuple(f.ravel().tolist()))[:-1])
         base += len(mesh.vertices)
     return "\n".join(lines) + "\n", _mtl_text(list(keys.values()))
 
