@@ -94,7 +94,9 @@ def resample(points, times=None, spacing: float = 0.004) -> tuple[np.ndarray, np
         targets = np.append(targets, total)
     # strictly increasing arc lengths for interp (dedupe removed zero-length steps)
     out = np.stack([np.interp(targets, s, p[:, k]) for k in range(3)], axis=1)
-    return out, np.interp(targets, s, t)
+    tout = np.interp(targets, s, t)
+    out[-1], tout[-1] = p[-1], t[-1]  # exactly where and when the stroke ended
+    return out, tout
 
 
 def douglas_peucker_indices(points, tolerance: float) -> np.ndarray:
