@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+from buildingsketch.engine.input.projection import look_at, orthographic, perspective
+
 from buildingsketch.engine.mesh import MATERIALS, Mesh
 from buildingsketch.engine.palette import BACKGROUND_RGB, GRID_RGB, GROUND_RGB, palette, wall_kind
 
@@ -128,30 +130,6 @@ void main() {
 """
 
 
-def _perspective(fovy: float, aspect: float, near: float, far: float) -> np.ndarray:
-    f = 1.0 / np.tan(fovy / 2.0)
-    return np.array([[f / aspect, 0, 0, 0], [0, f, 0, 0],
-                     [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)], [0, 0, -1, 0]])
-
-
-def _ortho(half_w: float, half_h: float, near: float, far: float) -> np.ndarray:
-    return np.array([[1 / half_w, 0, 0, 0], [0, 1 / half_h, 0, 0],
-                     [0, 0, -2 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1]])
-
-
-def _look_at(eye, target, up) -> np.ndarray:
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    f = target - eye
-    f /= np.linalg.norm(f)
-    s = np.cross(f, up)
-    s /= np.linalg.norm(s)
-    u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
-
-
 def block_vertex_data(mesh: Mesh) -> np.ndarray:
     """Interleaved float32 (3F, 7): position, flat face normal, material id."""
     from buildingsketch.engine.export import flat_split
@@ -174,7 +152,8 @@ class Renderer:
         self._ground_vao = ctx.vertex_array(self._ground_prog, [(self._ground_vbo, "3f", "in_pos")])
         samples = int(min(samples, getattr(ctx, "max_samples", 0) or 0))
         self.samples = samples if samples >= 2 else 0
-        self._resolve = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size)],
+        # a texture, not a renderbuffer, so the VR app can hand it to the compositor
+        self._resolve = ctx.framebuffer(color_attachments=[ctx.texture(self.size, 4)],
                                         depth_attachment=ctx.depth_renderbuffer(self.size))
         if self.samples:
             self._fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, samples=self.samples)],
@@ -185,6 +164,8 @@ class Renderer:
         self.uploads = 0  # how many update_block calls uploaded geometry (tests check re-use)
         self.frames = 0
         self.last_draw_ms = 0.0
+        self.camera = None  # a projection.Camera for view "camera" (the desktop and VR apps)
+        self.default_view = "three_quarter"
 
     # -- the render system's interface ----------------------------------------------------
     def update_block(self, entity: int, mesh: Mesh | None, alive: bool) -> None:
@@ -197,8 +178,9 @@ class Renderer:
         self._blocks[int(entity)] = (vbo, vao, len(data), mesh.bbox().astype(np.float64))
         self.uploads += 1
 
-    def draw(self, engine=None, view: str = "three_quarter") -> None:
+    def draw(self, engine=None, view: str | None = None) -> None:
         t0 = time.perf_counter()
+        view = view or self.default_view
         ctx = self.ctx
         mvp, light, ground_half, centre = self._camera(view)
         self._fbo.use()
@@ -294,6 +276,12 @@ class Renderer:
         return np.stack([lo, hi])
 
     def _camera(self, view: str):
+        if self.camera is not None and view == "camera":
+            lo, hi = self.bounds()
+            centre = (lo + hi) / 2.0
+            eye = self.camera.eye
+            light = np.array([0.4, 0.75, 0.55])
+            return self.camera.proj @ self.camera.view, light / np.linalg.norm(light), max(2.0, float(np.abs(eye).max()) * 3), centre
         lo, hi = self.bounds()
         centre = (lo + hi) / 2.0
         radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.03)
@@ -302,9 +290,9 @@ class Renderer:
         ground_half = max(4.0 * radius, 0.5)
         if view == "top":
             eye = centre + np.array([0.0, radius * 4.0 + 1.0, 0.0])
-            viewm = _look_at(eye, centre, (0.0, 0.0, -1.0))  # plan view: +x right, -z up
+            viewm = look_at(eye, centre, (0.0, 0.0, -1.0))  # plan view: +x right, -z up
             half_h = radius * 1.1 * max(1.0, 1.0 / aspect)
-            proj = _ortho(half_h * aspect, half_h, 0.01, radius * 8.0 + 2.0)
+            proj = orthographic(half_h, aspect, 0.01, radius * 8.0 + 2.0)
             light = np.array([0.3, 1.0, 0.2])
         elif view == "three_quarter":
             az, el = np.radians(35.0), np.radians(28.0)
@@ -313,9 +301,9 @@ class Renderer:
             fov_min = min(fovy, 2 * np.arctan(np.tan(fovy / 2) * aspect))
             dist = radius / np.sin(fov_min / 2.0) * 1.05
             eye = centre + d * dist
-            viewm = _look_at(eye, centre, (0.0, 1.0, 0.0))
+            viewm = look_at(eye, centre, (0.0, 1.0, 0.0))
             near = max(dist - 2.0 * radius, dist * 0.02)
-            proj = _perspective(fovy, aspect, near, dist + ground_half * 2.0)
+            proj = perspective(np.degrees(fovy), aspect, near, dist + ground_half * 2.0)
             light = np.array([0.4, 0.75, 0.55])  # from above, over the camera's right shoulder
         else:
             raise ValueError(f"unknown view {view!r} (three_quarter or top)")

@@ -1,0 +1,212 @@
+"""The interactive apps: `buildingsketch desktop` (mouse, a window) and `buildingsketch vr`.
+
+Both are thin loops: a device adapter makes an InputFrame per tick (engine/input/desktop.py,
+engine/input/vr.py), the engine steps, the renderer (engine/offscreen.py, attached to the engine
+so the render system drives it) draws, and the picture goes to a window or the headset.
+Frame times come from the device clock at input, are stored in the frame, and are all the engine
+ever sees, so a recorded session replays exactly.
+"""
+from __future__ import annotations
+
+import time
+
+from buildingsketch.engine.cli import CLIError
+
+WINDOW = (1280, 800)
+DESKTOP_HELP = ("drag: draw | Enter: generate | Backspace: cancel | Ctrl+Z/Y: undo/redo | M/D: move/draw mode | "
+                "H/V/E/G: horizontal/vertical/extruded/geometry plane | [ ]: plane height")
+
+
+def _glfw_window(title: str, size=WINDOW, visible: bool = True):
+    try:
+        import glfw
+    except ImportError:
+        raise CLIError("the desktop app needs glfw: pip install glfw") from None
+    if not glfw.init():
+        raise CLIError("cannot open a window: no display (set DISPLAY, or run under Xvfb: "
+                       "xvfb-run -s '-screen 0 1280x800x24' buildingsketch desktop)")
+    glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+    glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+    glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+    glfw.window_hint(glfw.VISIBLE, glfw.TRUE if visible else glfw.FALSE)
+    win = glfw.create_window(size[0], size[1], title, None, None)
+    if not win:
+        glfw.terminate()
+        raise CLIError("cannot create an OpenGL 3.3 window on this display")
+    glfw.make_context_current(win)
+    glfw.swap_interval(1)
+    return glfw, win
+
+
+def _key_name(glfw, key: int, mods: int) -> str | None:
+    names = {glfw.KEY_ENTER: "return", glfw.KEY_SPACE: "space", glfw.KEY_BACKSPACE: "backspace",
+             glfw.KEY_ESCAPE: "escape", glfw.KEY_LEFT_BRACKET: "[", glfw.KEY_RIGHT_BRACKET: "]",
+             glfw.KEY_PAGE_UP: "page_up", glfw.KEY_PAGE_DOWN: "page_down"}
+    name = names.get(key)
+    if name is None and glfw.KEY_A <= key <= glfw.KEY_Z:
+        name = chr(ord("a") + key - glfw.KEY_A)
+    if name is None:
+        return None
+    prefix = ("ctrl+" if mods & glfw.MOD_CONTROL else "") + ("shift+" if mods & glfw.MOD_SHIFT and mods & glfw.MOD_CONTROL else "")
+    return prefix + name
+
+
+def run_desktop(args, max_frames: int | None = None, script=None) -> int:
+    """The desktop app. `script(frame_no) -> (mouse_events, keys)` replaces the real mouse
+    (tests drive the whole app with it); `max_frames` ends the loop."""
+    import moderngl
+
+    from buildingsketch.engine.input.desktop import DesktopInput
+    from buildingsketch.engine.input.projection import Camera
+    from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.world import Engine
+
+    glfw, win = _glfw_window("buildingsketch")
+    mouse: list[dict] = []
+    keys: list[str] = []
+
+    def on_button(_w, button, action, _mods):
+        if button == glfw.MOUSE_BUTTON_LEFT:
+            x, y = glfw.get_cursor_pos(win)
+            mouse.append({"type": "down" if action == glfw.PRESS else "up", "x": x, "y": y, "button": "left"})
+
+    def on_move(_w, x, y):
+        mouse.append({"type": "move", "x": x, "y": y})
+
+    def on_key(_w, key, _sc, action, mods):
+        if action == glfw.PRESS:
+            name = _key_name(glfw, key, mods)
+            if name:
+                keys.append(name)
+
+    glfw.set_mouse_button_callback(win, on_button)
+    glfw.set_cursor_pos_callback(win, on_move)
+    glfw.set_key_callback(win, on_key)
+    ctx = moderngl.create_context()
+    fb_w, fb_h = glfw.get_framebuffer_size(win)
+    camera = Camera.looking_at((0.55, 0.65, 0.9), (0.0, 0.15, 0.0), width=WINDOW[0], height=WINDOW[1])
+    eng = Engine()
+    renderer = Renderer((fb_w, fb_h), samples=4, ctx=ctx)
+    renderer.camera, renderer.default_view = camera, "camera"
+    eng.renderer = renderer
+    desk = DesktopInput(camera, engine=eng)
+    if getattr(args, "record", None):
+        eng.start_recording(args.record)
+    t0 = time.monotonic()
+    last_t = -1.0
+    n = 0
+    print(DESKTOP_HELP)
+    try:
+        while not glfw.window_should_close(win):
+            glfw.poll_events()
+            if script is not None:
+                m, k = script(n)
+                mouse.extend(m)
+                keys.extend(k)
+            # device clock: the frame's own time stamp; strictly increasing for the engine
+            t = max(time.monotonic() - t0, last_t + 1e-4) if script is None else n / 90.0
+            last_t = t
+            frame = desk.frame(t, mouse, keys)
+            mouse.clear()
+            keys.clear()
+            eng.step(frame)
+            ctx.copy_framebuffer(ctx.screen, renderer._resolve)
+            s = eng.session
+            pred = s.live_prediction
+            status = f"buildingsketch | {s.mode} | {len(eng.blocks())} blocks"
+            if pred is not None and s.active_stroke is not None:
+                status += f" | looks like {pred.label or '?'} ({pred.confidence:.2f})"
+            if s.messages:
+                status += f" | {s.messages[-1]}"
+            glfw.set_window_title(win, status)
+            glfw.swap_buffers(win)
+            n += 1
+            if max_frames is not None and n >= max_frames:
+                break
+    finally:
+        if eng.recorder is not None:
+            eng.stop_recording()
+        eng.finish()
+        result = eng
+        renderer.release()
+        glfw.destroy_window(win)
+        glfw.terminate()
+    args.engine = result  # for tests: the engine after the session (closed by the caller)
+    return 0
+
+
+def run_vr(args) -> int:
+    """The VR app: OpenVR head/controllers + Leap hands in, stereo frames to the compositor.
+    Written against pyopenvr's API; not run on hardware (none was available)."""
+    from buildingsketch.engine.input.vr import vr_unavailable_reason
+
+    reason = vr_unavailable_reason()
+    if reason:
+        raise CLIError(reason)
+    return _vr_loop(args)  # pragma: no cover - needs a headset
+
+
+def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
+    import moderngl
+    import numpy as np
+    import openvr
+
+    from buildingsketch.engine.input.leap import LeapSource
+    from buildingsketch.engine.input.openvr_input import OpenVRSource, hmd34_to_matrix
+    from buildingsketch.engine.input.projection import Camera
+    from buildingsketch.engine.input.vr import VRInput
+    from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.world import Engine
+
+    glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context
+    ctx = moderngl.create_context()
+    vr_in = VRInput(OpenVRSource(), LeapSource())
+    vr_in.start()  # OpenVR init (scene app) and the Leap connection
+    system = openvr.VRSystem()
+    w, h = system.getRecommendedRenderTargetSize()
+    renderer = Renderer((w, h), samples=4, ctx=ctx)
+    renderer.default_view = "camera"
+    # one texture per eye: the renderer draws each eye in turn and the result is copied out
+    eye_fbos = {eye: ctx.framebuffer(color_attachments=[ctx.texture((w, h), 4)])
+                for eye in (openvr.Eye_Left, openvr.Eye_Right)}
+    eng = Engine()
+    eng.renderer = renderer
+    if getattr(args, "record", None):
+        eng.start_recording(args.record)
+    compositor = openvr.VRCompositor()
+    t0 = time.monotonic()
+    last_t = -1.0
+    try:
+        while not glfw.window_should_close(win):
+            poses = compositor.waitGetPoses()[0]  # blocks until the compositor wants a frame
+            t = max(time.monotonic() - t0, last_t + 1e-4)
+            last_t = t
+            head_m = hmd34_to_matrix(poses[openvr.k_unTrackedDeviceIndex_Hmd].mDeviceToAbsoluteTracking)
+            eye = openvr.Eye_Left
+            renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)
+            eng.step(vr_in.frame(t, poses=poses))  # the render system draws the left eye
+            for eye, fbo in eye_fbos.items():
+                if eye != openvr.Eye_Left:
+                    renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)
+                    renderer.draw(eng)
+                ctx.copy_framebuffer(fbo, renderer._resolve)
+                tex = openvr.Texture_t()
+                tex.handle = fbo.color_attachments[0].glo
+                tex.eType = openvr.TextureType_OpenGL
+                tex.eColorSpace = openvr.ColorSpace_Gamma
+                compositor.submit(eye, tex)
+            glfw.poll_events()
+    finally:
+        if eng.recorder is not None:
+            eng.stop_recording()
+        vr_in.stop()
+        eng.close()
+        glfw.terminate()
+    return 0
+
+
+def _eye_camera(system, openvr, eye, head_m, w, h, np, Camera):  # pragma: no cover - needs a headset
+    eye_m = hmd34_to_matrix(system.getEyeToHeadTransform(eye))
+    view = np.linalg.inv(head_m @ eye_m)
+    proj = np.array([[system.getProjectionMatrix(eye, 0.01, 50.0).m[i][j] for j in range(4)] for i in range(4)])
+    return Camera(view, proj, w, h)
