@@ -74,13 +74,14 @@ def _dense(poly: np.ndarray, speed: float, times0: float, rng, hz: float, timing
 
 
 def noisy_session(strokes, rng, hz: float = 90.0, jitter: float = 0.001, timing: float = 0.3,
-                  dropout_rate: float = 0.6, nan_rate: float = 0.01, side: str = "right", speed: float = 0.3):
-    """Frames for a hand drawing `strokes`; returns (frames, spans) with each stroke's pinched
-    time span (t_first, t_last) as drawn."""
+                  dropout_rate: float = 0.6, nan_rate: float = 0.01, side: str = "right", speed: float = 0.3,
+                  t0: float = 0.0, start=(0.0, 0.3, 0.3)):
+    """Frames for a hand drawing `strokes` (times after `t0`); returns (frames, spans) with each
+    stroke's pinched time span (t_first, t_last) as drawn."""
     frames: list[InputFrame] = []
     spans: list[tuple[float, float]] = []
-    t = 0.0
-    here = np.array([0.0, 0.3, 0.3])
+    t = float(t0)
+    here = np.asarray(start, dtype=np.float64)
 
     def hand(p, gap):
         th = p - [gap / 2, 0, 0] + rng.normal(0, jitter, 3)
