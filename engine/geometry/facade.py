@@ -130,7 +130,14 @@ def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w):
         sig = (np.arange(n) + 0.5) / n
         hw = 0.25 * min(1.0 / n, spacing / max(L, 1e-300))
 
-        def edge_at(q):
+        if len(edges) == 1:  # one straight facade: plain interpolation, no search
+            def edge_at(q):
+                q = np.clip(q, 0.0, 1.0)[:, None]
+                return b[0] + q * (b[1] - b[0]), tp[0] + q * (tp[1] - tp[0])
+        else:
+            edge_at = None
+
+        def edge_at_search(q):
             q = np.clip(q, 0.0, 1.0) * L
             e = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(mid) - 2)
             a = (q - s[e]) / np.maximum(s[e + 1] - s[e], 1e-300)
@@ -138,6 +145,8 @@ def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w):
             tt = tp[e] + a[:, None] * (tp[e + 1] - tp[e])
             return bb, tt
 
+        if edge_at is None:
+            edge_at = edge_at_search
         bb, tt = edge_at(sig)
         b0, t0 = edge_at(sig - hw)
         b1, t1 = edge_at(sig + hw)
@@ -246,17 +255,15 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         info["window_spacing_stretched"] = float(spacing * style.scale)
     door_tile = None
     if door:
-        g = tile_frames(base, top, y0, y1, runs_idx, 1, fh, 0.0, spacing, min_w)
-        ok = np.nonzero(g["width"] >= style.r(1.5))[0]
-        if len(ok):
-            k = int(ok[np.argmax(g["n"][ok, 2])])
-            # the window tile it replaces: same run, ground floor, same position along the run
-            same = np.nonzero((tiles["floor"] == 0) & (tiles["run"] == g["run"][k]))[0]
-            j = k - int(np.nonzero(g["run"] == g["run"][k])[0][0])
-            door_tile = int(same[j]) if j < len(same) else None
-            dw = min(style.r(1.2), 0.7 * g["width"][k])
+        ground = np.nonzero((tiles["floor"] == 0) & (tiles["width"] >= style.r(1.5)))[0]
+        if len(ground):
+            k = int(ground[np.argmax(tiles["n"][ground, 2])])  # the tile facing +z most
+            door_tile = k
+            dw = min(style.r(1.2), 0.7 * float(tiles["width"][k]))
             dh = min(style.r(2.4), 0.8 * fh)
-            mat = csg.frame_matrix(g["origin"][k], g["t"][k], g["u"][k], g["n"][k])
+            u = tiles["u"][k]
+            o = tiles["origin"][k] - u * ((tiles["origin"][k][1] - y0) / u[1])  # down the facade to y0
+            mat = csg.frame_matrix(o, tiles["t"][k], u, tiles["n"][k])
             cutters.append(parts.add(csg.box((-dw / 2, -style.r(0.3), -depth), (dw / 2, dh, out), mat), "const", csg.FRAME))
             info["door"] = True
 
@@ -280,7 +287,9 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
             info["ribbon_fallback"] = "outline too small to inset; no ribbon windows"
     else:
         w_all = np.minimum(0.45 * spacing, 0.6 * tiles["width"])
+        mats = np.stack([tiles["t"], tiles["u"], tiles["n"], tiles["origin"]], axis=2)  # (N, 3, 4)
         cache: dict = {}
+        groups: dict = {}  # straight runs: all their windows share one outward normal
         for ti in range(len(w_all)):
             if ti == door_tile:
                 continue
@@ -293,17 +302,32 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
                 else:
                     loc = csg.box((-w / 2, -win_h / 2, -depth), (w / 2, win_h / 2, out))
                 cache[key] = loc
-            mat = np.column_stack([tiles["t"][ti], tiles["u"][ti], tiles["n"][ti], tiles["origin"][ti]])
-            cutters.append(parts.add(loc.transform(mat), "cut", tiles["n"][ti]))
+            cut = loc.transform(mats[ti])
+            ri = int(tiles["run"][ti])
+            if len(runs_idx[ri]) == 1:
+                groups.setdefault(ri, []).append(cut)
+            else:
+                cutters.append(parts.add(cut, "cut", tiles["n"][ti]))
             info["windows"] += 1
+        for ri, cuts in sorted(groups.items()):
+            k = int(np.nonzero(tiles["run"] == ri)[0][0])
+            # windows of one facade never overlap: compose them (no boolean) under one id
+            cutters.append(parts.add(M.compose(cuts), "cut", tiles["n"][k]))
         sill_levels = sorted({float(y0 + (f + 0.35) * fh) for f in np.unique(tiles["floor"]).astype(int)})
     if sill_out > 0 and sill_levels:
         sh = style.r(0.08)
         gap = min(style.r(0.02), 0.05 * win_h)
         rings = []
         outl = _ring_outlines(base, top, sill_out, min(style.r(0.05), 0.5 * depth), sh, H)
+        vertical = bool(np.allclose(base, top, atol=1e-12))
+        proto = None
         for ys in sill_levels if outl is not None else ():
-            ring = _sill_ring(outl, y0, y1, ys - gap - sh, ys - gap)
+            if vertical:  # same outline on every floor: extrude once, translate copies
+                if proto is None:
+                    proto = _sill_ring(outl, y0, y1, 0.0, sh)
+                ring = proto.translate((0.0, ys - gap - sh, 0.0)) if proto is not None else None
+            else:
+                ring = _sill_ring(outl, y0, y1, ys - gap - sh, ys - gap)
             if ring is not None:
                 rings.append(ring)
         if rings:  # disjoint rings: compose them, one union (much cheaper than a batch union)

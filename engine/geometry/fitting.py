@@ -72,7 +72,7 @@ def fit_rectangle(points2d) -> tuple[np.ndarray, dict]:
         raise FitError("top outline has fewer than 4 points")
     import shapely
 
-    hull = shapely.MultiPoint([tuple(q) for q in p]).convex_hull
+    hull = shapely.multipoints(p).convex_hull
     if hull.geom_type != "Polygon" or hull.area <= 1e-12:
         raise FitError("top outline points are collinear or coincident")
     mrr = shapely.minimum_rotated_rectangle(hull)

@@ -1,0 +1,121 @@
+"""Generation benchmarks (called by `buildingsketch bench`).
+
+`run(quick=False) -> list[dict]`, each {"name", "value", "unit", "target"}:
+- plain mass generation p50 (cuboid, window 'none': fitting + mesh), ms, target <= 5
+- typical mass p50 (cuboid 20 x 12 x 15 m real, default appearance), ms, informational
+- 10-floor cuboid with ~100 window openings p50, ms, target <= 30
+- roof p50 (gable fitted onto a cuboid), ms, target <= 5
+- footprint IoU median vs the intended shape on synthetic noisy strokes (cuboid, cylinder,
+  freeform L-shapes, and each type separately), target >= 0.95
+- height error median, masses with 1-4 noisy downward strokes, %, target <= 5
+Timings are wall-clock on the calling machine, single process; everything is deterministic.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from buildingsketch.engine.geometry import polygon as pg
+from buildingsketch.engine.geometry import synth
+from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Rejected
+
+
+def _p50(fn, n: int, warm: int = 2) -> float:
+    for _ in range(warm):
+        fn()
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts) * 1000.0)
+
+
+def _rect(cx, cz, L, W, yaw=0.3):
+    u = np.array([np.cos(yaw), np.sin(yaw)])
+    v = np.array([-u[1], u[0]])
+    c = np.array([cx, cz])
+    return pg.ensure_ccw(np.array([c + a * L / 2 * u + b * W / 2 * v for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
+
+
+def run(quick: bool = False) -> list[dict]:
+    from buildingsketch.plugins.masses import generators as masses
+    from buildingsketch.plugins.roofs import generators as roofs
+
+    n_time = 7 if quick else 25
+    n_acc = 12 if quick else 60
+    rng = np.random.default_rng(20261213)
+    out: list[dict] = []
+
+    plain = GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12), 0.15, rng)], appearance={"window": "none"})
+    out.append({"name": "generation.mass_plain_p50", "value": _p50(lambda: masses.cuboid(plain), n_time),
+                "unit": "ms", "target": "<= 5"})
+    typical = GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12), 0.15, rng)], appearance={})
+    out.append({"name": "generation.mass_typical_p50", "value": _p50(lambda: masses.cuboid(typical), n_time),
+                "unit": "ms", "target": "info (20x12x15 m, rect windows)"})
+
+    # 10 floors (30 m at 3 m), 9.5 x 6.5 m: 3 + 2 + 3 + 2 tiles per floor -> ~100 openings
+    big = GenerateContext(strokes=[synth.noisy_loop(_rect(0.05, 0.0, 0.095, 0.065), 0.30, rng, jitter=0.0005)],
+                          appearance={"floor_height": 3.0, "window": "rect", "wall": "brick"})
+    g = masses.cuboid(big)
+    out.append({"name": f"generation.mass_10floors_{g.params['windows']}windows_p50",
+                "value": _p50(lambda: masses.cuboid(big), n_time), "unit": "ms", "target": "<= 30"})
+
+    base = masses.cuboid(GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12, 0.0), 0.15, rng)], appearance={}))
+    blk = BlockInfo(1, "cuboid", "mass", base.footprint, base.base_y, base.top_y, base.params)
+    lam = synth.noisy_polyline([[-0.1, 0.15, 0.0], [0.0, 0.21, 0.0], [0.1, 0.15, 0.0]], rng)
+    roof_ctx = GenerateContext(strokes=[lam], appearance={}, blocks=[blk])
+    out.append({"name": "generation.roof_p50", "value": _p50(lambda: roofs.gable(roof_ctx), n_time),
+                "unit": "ms", "target": "<= 5"})
+
+    # footprint accuracy
+    ious = {"cuboid": [], "cylinder": [], "freeform": []}
+    rejected = 0
+    for i in range(n_acc):
+        for kind, shape in (("cuboid", synth.rectangle), ("cylinder", synth.ellipse), ("freeform", synth.l_shape)):
+            truth = shape(rng)
+            y = float(rng.uniform(0.05, 0.6))
+            s = synth.noisy_loop(truth, y, rng)
+            try:
+                gen = getattr(masses, kind)(GenerateContext(strokes=[s], appearance={"window": "none"}))
+                ious[kind].append(pg.iou(gen.footprint, truth))
+            except Rejected:
+                rejected += 1
+                ious[kind].append(0.0)
+    allv = [v for vs in ious.values() for v in vs]
+    out.append({"name": "generation.footprint_iou_median", "value": float(np.median(allv)), "unit": "IoU",
+                "target": ">= 0.95"})
+    for kind, vs in ious.items():
+        out.append({"name": f"generation.footprint_iou_median.{kind}", "value": float(np.median(vs)), "unit": "IoU",
+                    "target": ">= 0.95"})
+    out.append({"name": "generation.footprint_rejected", "value": float(rejected), "unit": "count",
+                "target": "info"})
+
+    # height from downward strokes
+    errs = []
+    for i in range(n_acc):
+        truth = synth.rectangle(rng)
+        top_y = float(rng.uniform(0.05, 0.6))
+        H = top_y * float(rng.uniform(0.3, 1.0))
+        strokes = [synth.noisy_loop(truth, top_y, rng)]
+        for k in rng.choice(4, size=int(rng.integers(1, 5)), replace=False):
+            strokes.append(synth.downward([truth[k][0], top_y, truth[k][1]], H, rng))
+        order = rng.permutation(len(strokes))
+        try:
+            gen = masses.cuboid(GenerateContext(strokes=[strokes[j] for j in order], appearance={"window": "none"}))
+            errs.append(abs((gen.top_y - gen.base_y) - H) / H * 100.0)
+        except Rejected:
+            errs.append(100.0)
+    out.append({"name": "generation.height_error_median", "value": float(np.median(errs)), "unit": "%",
+                "target": "<= 5"})
+    out.append({"name": "generation.height_error_p90", "value": float(np.percentile(errs, 90)), "unit": "%",
+                "target": "info"})
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import sys
+
+    for r in run(quick="--quick" in sys.argv):
+        print(f"{r['name']:<48} {r['value']:10.3f} {r['unit']:<6} target {r['target']}")
