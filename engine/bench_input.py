@@ -210,22 +210,25 @@ def run(quick: bool = False) -> list[dict]:
     m = match_strokes(captured, drawn)
     per100 = 100.0 / n
     raw_mm, filt_mm = filter_jitter()
+    def row(name, value, unit, target=""):
+        return {"name": name, "value": round(float(value), 4), "unit": unit, "target": target}
+
     return [
-        {"name": "input.strokes_detected_ratio", "value": round(len(captured) / n, 3), "unit": "captured/drawn", "target": 1.0},
-        {"name": "input.false_splits_per_100", "value": round(m["splits"] * per100, 2), "unit": "per 100 strokes", "target": 0},
-        {"name": "input.false_merges_per_100", "value": round(m["merges"] * per100, 2), "unit": "per 100 strokes", "target": 0},
-        {"name": "input.missed_per_100", "value": round(m["missed"] * per100, 2), "unit": "per 100 strokes", "target": 0},
-        {"name": "input.filter_latency_ms", "value": round(filter_latency(), 2), "unit": "ms at 0.3 m/s", "target": "<= 15"},
-        {"name": "input.jitter_raw_mm", "value": round(raw_mm, 3), "unit": "mm RMS off-path", "target": None},
-        {"name": "input.jitter_filtered_mm", "value": round(filt_mm, 3), "unit": "mm RMS off-path", "target": "< raw"},
-        {"name": "input.frame_ms_input_pinch_capture", "value": round(ms, 4), "unit": "ms/frame", "target": "< 1"},
-        {"name": "input.frames", "value": len(frames), "unit": "frames", "target": None},
+        row("strokes detected / drawn", len(captured) / n, "ratio", "1.0"),
+        row("false splits per 100 strokes", m["splits"] * per100, "/100", "0"),
+        row("false merges per 100 strokes", m["merges"] * per100, "/100", "0"),
+        row("missed strokes per 100", m["missed"] * per100, "/100", "0"),
+        row("1€ filter added latency at 0.3 m/s", filter_latency(), "ms", "<= 15"),
+        row("jitter off-path, raw", raw_mm, "mm RMS", "info (1 mm per axis)"),
+        row("jitter off-path, filtered", filt_mm, "mm RMS", "< raw"),
+        row("input+pinch+capture per frame", ms, "ms", "< 1"),
+        row(f"frames simulated ({n} strokes)", len(frames), "frames", "info"),
     ]
 
 
 def main(quick: bool = False) -> int:  # pragma: no cover - convenience
     for r in run(quick):
-        print(f"{r['name']:40s} {r['value']!s:>10} {r['unit']:18s} target {r['target']}")
+        print(f"{r['name']:48s} {r['value']:>10.4g} {r['unit']:8s} target {r['target']}")
     return 0
 
 

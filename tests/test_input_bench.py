@@ -7,12 +7,13 @@ from buildingsketch.engine import bench_input
 def test_bench_input_quick():
     rows = bench_input.run(quick=True)
     assert all(set(r) == {"name", "value", "unit", "target"} for r in rows)
+    assert all(isinstance(r["target"], str) and isinstance(r["value"], float) for r in rows)
     by = {r["name"]: r["value"] for r in rows}
-    assert by["input.strokes_detected_ratio"] == 1.0
-    assert by["input.false_splits_per_100"] == 0 and by["input.false_merges_per_100"] == 0
-    assert 0 < by["input.filter_latency_ms"] <= 15
-    assert by["input.jitter_filtered_mm"] < by["input.jitter_raw_mm"]
-    assert by["input.frame_ms_input_pinch_capture"] > 0
+    assert by["strokes detected / drawn"] == 1.0
+    assert by["false splits per 100 strokes"] == 0 and by["false merges per 100 strokes"] == 0
+    assert 0 < by["1€ filter added latency at 0.3 m/s"] <= 15
+    assert by["jitter off-path, filtered"] < by["jitter off-path, raw"]
+    assert by["input+pinch+capture per frame"] > 0
 
 
 def test_match_strokes_counts_splits_and_merges():
