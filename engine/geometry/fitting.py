@@ -293,6 +293,19 @@ def freeform_outline(points2d, labels) -> tuple[np.ndarray, list[dict]]:
     per = pg.perimeter(p)
     if per <= 1e-9:
         raise FitError("top outline points are coincident")
+    # the loop's seam (where the stroke starts and ends) is a corner when the directions on both
+    # sides of it disagree: a run must not wrap around a corner the segmenter could not see
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    k0 = int(np.searchsorted(s, 0.03 * per))
+    k1 = int(np.searchsorted(s, s[-1] - 0.03 * per))
+    if 0 < k0 < len(p) and 0 < k1 < len(p) - 1:
+        d0, d1 = p[k0] - p[0], p[-1] - p[k1]
+        if np.linalg.norm(d0) > 0 and np.linalg.norm(d1) > 0:
+            cosang = float(d0 @ d1 / (np.linalg.norm(d0) * np.linalg.norm(d1)))
+            if cosang < np.cos(np.radians(25.0)):
+                lab = lab.copy()
+                lab[0] = lab[-1] = CORNER
     spacing = per / 64.0
     # drop line/curve runs shorter than 3 points (they become part of the neighbouring corner)
     for _ in range(3):
