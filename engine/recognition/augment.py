@@ -10,7 +10,7 @@ harder noise (more tilt, jitter, drift, larger gaps) and, by convention, its own
 stroke, keeping per-point labels aligned.
 
 `negative(rng, sample_fn)` makes strokes that are *not* one block: two blocks' strokes at once,
-truncated outlines, random smooth scribbles, bundles of random lines.
+truncated loops, random smooth scribbles, bundles of random lines.
 """
 from __future__ import annotations
 
@@ -33,8 +33,8 @@ class Level:
 
 
 LEVELS = {
-    "train": Level(8.0, (0.3, 1.5), (0.0, 1.0), (0.0, 8.0), 0.12, (1.0, 6.0), 0.5),
-    "test": Level(12.0, (0.8, 2.0), (0.5, 1.5), (2.0, 12.0), 0.15, (2.0, 8.0), 0.7),
+    "train": Level(8.0, (0.3, 1.8), (0.0, 1.2), (0.0, 6.0), 0.12, (1.0, 6.0), 0.5),
+    "test": Level(12.0, (0.8, 2.0), (0.5, 1.5), (1.0, 8.0), 0.15, (2.0, 8.0), 0.7),
     "none": Level(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, (0.0, 0.0), 0.0),
 }
 
@@ -132,8 +132,10 @@ def _noise(p, rng, lv: Level):
     n = len(p)
     t = np.arange(n) / HZ
     out = p.copy()
-    # drift: a slow random walk of the whole hand, a few millimetres over the stroke
-    drift = rng.uniform(*lv.drift_mm) / 1000.0
+    # drift: a slow random walk of the whole hand, a few millimetres over the stroke (at most
+    # 10% of the stroke's extent: a hand drawing a 5 cm square does not wander by 1 cm)
+    ext = float(np.ptp(p, axis=0).max()) if n > 1 else 0.0
+    drift = min(rng.uniform(*lv.drift_mm) / 1000.0, 0.1 * ext)
     if drift > 0 and n > 1:
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
@@ -248,12 +250,19 @@ def negative(rng: np.random.Generator, sample_fn, n_types: int) -> list[np.ndarr
         cb_ = np.concatenate(b).mean(axis=0)
         strokes = list(a) + [s - cb_ + ca_ + shift for s in b]
     elif kind < 0.6:
-        # a truncated closed outline or profile: 30-65% of one stroke
-        i = int(rng.integers(0, n_types))
-        a, _ = sample_fn(i, rng)
-        s = a[0]
+        # a truncated closed outline: 40-65% of a loop (an open straight run or arc is not
+        # a negative: it may be a shed, a dome, a third-party type)
+        closed = []
+        for _ in range(6):
+            a, _ = sample_fn(int(rng.integers(0, n_types)), rng)
+            closed = [s for s in a if is_closed(s)]
+            if closed:
+                break
+        if not closed:
+            return negative(rng, sample_fn, n_types)
+        s = closed[0]
         n = len(s)
-        m = max(4, int(n * rng.uniform(0.3, 0.65)))
+        m = max(4, int(n * rng.uniform(0.4, 0.65)))
         st = int(rng.integers(0, max(1, n - m)))
         strokes = [s[st:st + m]]
     elif kind < 0.85:

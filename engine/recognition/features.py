@@ -9,8 +9,9 @@ canonicalisations remove nuisance variation before the network sees it:
     located according to their Y-positions"), so drawing order does not matter;
   * the drawing is turned about Y so that its main horizontal axis is +x (PCA), sign fixed by
     the third moment; yaw then barely matters.
-Per step features (CLS_FEATURES = 9): x, y, z, unit tangent (3), pen-down flag (first point of a
-stroke), pen-up flag (last point), stroke index / 4.
+Per step features (CLS_FEATURES = 11): x, y, z, unit tangent (3), pen-down flag (first point of
+a stroke), pen-up flag (last point), stroke index / 4, and the turning (cosine between the chords
+to the neighbours 1 and 3 steps away within the stroke).
 
 Segmenter input: per-point features of one stroke in its own order (SEG_FEATURES), from arc-length
 neighbourhoods at several scales (turning angle and chord/path ratio), so a PointNet (per-point
@@ -20,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-CLS_FEATURES = 9
+CLS_FEATURES = 11
 MAX_STROKES = 12
 MAX_POINTS = 100_000
 SEG_SCALES = (0.006, 0.012, 0.02, 0.03, 0.045, 0.07, 0.1)
@@ -77,62 +78,82 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
     recognise (no points, no extent, too many strokes)."""
     strokes = [s for s in strokes if len(s) >= 1]
-    if not strokes or len(strokes) > MAX_STROKES:
-        return None
-    lengths = np.array([np.linalg.norm(np.diff(s, axis=0), axis=1).sum() if len(s) > 1 else 0.0
-                        for s in strokes])
-    allp = np.concatenate(strokes)
-    extent = float(np.ptp(allp, axis=0).max())
-    if not np.isfinite(extent) or extent < 1e-4:
-        return None
-    # order by mean height, top first (stable for ties)
-    order = np.argsort(-np.array([s[:, 1].mean() for s in strokes]), kind="stable")
-    strokes = [strokes[i] for i in order]
-    lengths = lengths[order]
     n = len(strokes)
+    if not n or n > MAX_STROKES:
+        return None
+    sizes = np.array([len(s) for s in strokes])
+    allp = np.concatenate(strokes)
+    if float(np.ptp(allp, axis=0).max()) < 1e-4:
+        return None
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    seg = np.sqrt((np.diff(allp, axis=0) ** 2).sum(axis=1))
+    seg[starts[1:] - 1] = 0.0  # no length across pen lifts
+    cs = np.concatenate([[0.0], np.cumsum(seg)])
+    lengths = cs[starts + sizes - 1] - cs[starts]
+    # order by mean height, top first (stable for ties)
+    ysum = np.add.reduceat(allp[:, 1], starts)
+    order = np.argsort(-(ysum / sizes), kind="stable")
     T = seq_len(n)
     base = 4
-    free = T - base * n
-    share = lengths / lengths.sum() if lengths.sum() > 0 else np.full(n, 1.0 / n)
-    counts = base + np.floor(share * free).astype(int)
+    tot = lengths.sum()
+    share = lengths / tot if tot > 0 else np.full(n, 1.0 / n)
+    counts = base + np.floor(share * (T - base * n)).astype(int)
     counts[np.argmax(share)] += T - counts.sum()
-    pts, first, last, sidx = [], [], [], []
-    for i, (s, c) in enumerate(zip(strokes, counts)):
-        r = _resample(s, int(c))
-        pts.append(r)
-        f = np.zeros(c)
-        f[0] = 1
-        lst = np.zeros(c)
-        lst[-1] = 1
-        first.append(f)
-        last.append(lst)
-        sidx.append(np.full(c, i / 4.0))
-    p = np.concatenate(pts)
+    # one global, strictly increasing arc-length axis: stroke k lives in [off_k, off_k + L_k]
+    gap = 1.0 + tot
+    off = cs[starts] * 0.0 + np.arange(n) * gap  # offsets per stroke
+    xp = cs - np.repeat(cs[starts], sizes) + np.repeat(off, sizes)
+    xp = xp + np.arange(len(xp)) * 1e-12  # repeated points: keep xp increasing
+    tq = []
+    for k in order:
+        c = int(counts[k])
+        tq.append(off[k] + np.linspace(0.0, lengths[k], c) + (starts[k] * 1e-12 if c else 0))
+    tq = np.concatenate(tq)
+    p = np.stack([np.interp(tq, xp, allp[:, j]) for j in range(3)], 1)
+    oc = counts[order]
+    first = np.zeros(T)
+    last = np.zeros(T)
+    bnd = np.concatenate([[0], np.cumsum(oc)])
+    first[bnd[:-1]] = 1
+    last[bnd[1:] - 1] = 1
+    sidx = np.repeat(np.arange(n) / 4.0, oc)
     p = p - p.mean(axis=0)
-    # yaw canonicalisation (PCA in x-z), keeping Y up
-    xz = p[:, [0, 2]]
-    cov = xz.T @ xz
-    w, v = np.linalg.eigh(cov)
-    ax = v[:, 1]
-    u = xz @ ax
-    if np.sum(u ** 3) < 0:
-        ax = -ax
-    rot = np.array([[ax[0], -ax[1]], [ax[1], ax[0]]])  # columns: new x, new z (proper rotation)
-    xz = xz @ rot
-    p = np.stack([xz[:, 0], p[:, 1], xz[:, 1]], 1)
+    # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
+    sxx = float(p[:, 0] @ p[:, 0])
+    szz = float(p[:, 2] @ p[:, 2])
+    sxz = float(p[:, 0] @ p[:, 2])
+    th = 0.5 * np.arctan2(2 * sxz, sxx - szz)
+    c, si = np.cos(th), np.sin(th)
+    u = p[:, 0] * c + p[:, 2] * si
+    if float(np.sum(u ** 3)) < 0:
+        c, si = -c, -si
+        u = -u
+    w = -p[:, 0] * si + p[:, 2] * c
+    p = np.stack([u, p[:, 1], w], 1)
     r = np.sqrt((p ** 2).sum(axis=1)).max()
     p = p / max(r, 1e-9)
-    # tangents within each stroke
-    tang = np.zeros_like(p)
-    o = 0
-    for c in counts:
-        q = p[o:o + c]
-        d = np.gradient(q, axis=0) if c > 1 else np.zeros_like(q)
-        nd = np.linalg.norm(d, axis=1, keepdims=True)
-        tang[o:o + c] = np.where(nd > 1e-9, d / np.maximum(nd, 1e-12), 0.0)
-        o += c
-    feats = np.concatenate([p, tang, np.concatenate(first)[:, None], np.concatenate(last)[:, None],
-                            np.concatenate(sidx)[:, None]], axis=1)
+    # unit tangents within each stroke (central differences, one-sided at the ends)
+    nxt = np.minimum(np.arange(T) + 1, T - 1)
+    prv = np.maximum(np.arange(T) - 1, 0)
+    nxt[bnd[1:] - 1] = bnd[1:] - 1
+    prv[bnd[:-1]] = bnd[:-1]
+    d = p[nxt] - p[prv]
+    nd = np.sqrt((d ** 2).sum(axis=1))[:, None]
+    tang = np.where(nd > 1e-9, d / np.maximum(nd, 1e-12), 0.0)
+    # turning at two scales: cosine between the chords to the neighbours 1 and 3 steps away
+    # (within the stroke), 1 on a straight run, lower at a corner
+    turns = []
+    lo_b = np.repeat(bnd[:-1], oc)
+    hi_b = np.repeat(bnd[1:] - 1, oc)
+    ar = np.arange(T)
+    for k in (1, 3):
+        a = p[ar] - p[np.maximum(ar - k, lo_b)]
+        b = p[np.minimum(ar + k, hi_b)] - p[ar]
+        na = np.sqrt((a ** 2).sum(axis=1))
+        nb = np.sqrt((b ** 2).sum(axis=1))
+        good = (na > 1e-9) & (nb > 1e-9)
+        turns.append(np.where(good, (a * b).sum(axis=1) / np.maximum(na * nb, 1e-12), 1.0)[:, None])
+    feats = np.concatenate([p, tang, first[:, None], last[:, None], sidx[:, None]] + turns, axis=1)
     return feats.astype(np.float32)
 
 

@@ -1,12 +1,13 @@
 """The recognizer at run time: onnxruntime + numpy only (torch is a training-time dependency).
 
 Models (in `buildingsketch/assets/models/`, made by `buildingsketch train`):
-  * recognizer.onnx: an LSTM embedding network, input `x` float32 (B, T, 9) with T dynamic,
+  * recognizer.onnx: an LSTM embedding network, input `x` float32 (B, T, 11) with T dynamic,
     output `embedding` float32 (B, 32), L2-normalised.
   * recognizer.json: the trained cosine-classifier head (one unit vector per trained class,
     including the background class `__none__`), the logit scale and the calibrated threshold.
   * segmenter.onnx: a PointNet, inputs `x` float32 (B, N, 26) and `mask` float32 (B, N), output
-    `logits` float32 (B, N, 3); N dynamic (up to 500 points; more are subsampled).
+    `logits` float32 (B, N, 3); N dynamic (up to 500 points; more are subsampled). Post-processing:
+    each run between corners takes its majority label, then tiny runs are merged (§4.2).
 
 How plug-in types join without retraining (docs/recognition.md): every registered type gets a
 prototype, a unit vector in embedding space. A type the head was trained on uses its trained
@@ -77,6 +78,24 @@ def _seed_for(t) -> int:
     return int.from_bytes(h[:8], "little")
 
 
+def run_majority(prob: np.ndarray) -> np.ndarray:
+    """Labels from per-point probabilities (N, 3): corners where corner is most likely; every
+    maximal run between corners then becomes all line or all curve, whichever has the larger
+    summed log-probability (a run between two corners is one straight or one curved piece)."""
+    lab = np.argmax(prob, axis=1).astype(np.int8)
+    nc = lab != 0
+    if not nc.any():
+        return lab
+    d = np.diff(np.concatenate([[0], nc.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    ll = np.log(np.maximum(prob[:, 1:], 1e-9))
+    cs = np.concatenate([np.zeros((1, 2)), np.cumsum(ll, axis=0)])
+    for a, b in zip(starts, ends):
+        tot = cs[b] - cs[a]
+        lab[a:b] = 1 if tot[0] >= tot[1] else 2
+    return lab
+
+
 def clean_runs(labels: np.ndarray, min_run: int = 3) -> np.ndarray:
     """BuildingSketch §4.2 noise removal: line/curve runs shorter than `min_run` points take the
     label of their longer neighbouring run (corner runs are kept)."""
@@ -118,6 +137,9 @@ class Recognizer:
         if not rec.exists() or not meta.exists():
             raise FileNotFoundError(f"recognizer model missing in {self.dir} (run `buildingsketch train`)")
         self._meta = json.loads(meta.read_text())
+        if int(self._meta.get("features", F.CLS_FEATURES)) != F.CLS_FEATURES:
+            raise RuntimeError(f"{meta} was trained with {self._meta.get('features')} features, this code "
+                               f"computes {F.CLS_FEATURES}: retrain (`buildingsketch train`)")
         self._sess = _session(rec, threads)
         self._in = self._sess.get_inputs()[0].name
         self.scale = float(self._meta["scale"])
@@ -258,9 +280,11 @@ class Recognizer:
         idx = F.seg_subsample(len(q))
         x = F.segment_features(q[idx])[None]
         logits = self._seg.run(None, {"x": x, "mask": np.ones((1, len(idx)), np.float32)})[0][0]
-        lab = np.argmax(logits, axis=1).astype(np.int8)
         if clean:
-            lab = clean_runs(lab)
+            e = np.exp(logits - logits.max(axis=1, keepdims=True))
+            lab = clean_runs(run_majority(e / e.sum(axis=1, keepdims=True)))
+        else:
+            lab = np.argmax(logits, axis=1).astype(np.int8)
         if len(idx) < len(q):
             pos = np.searchsorted(idx, np.arange(len(q)))
             pos = np.clip(pos, 0, len(idx) - 1)

@@ -5,8 +5,8 @@ LaViola 2009), extended to 3-D and to line-versus-curve labelling.
 2. Straw at each resampled point: the chord |p[i+w] - p[i-w]|. Corners are local minima of the
    straw below 0.92 x median (plus IStraw's turning-angle test for sharp corners).
 3. Merge corners that are too close; drop those whose two neighbouring runs are collinear.
-4. Every run between corners is a line if its chord/path ratio is above 0.985 and its points stay
-   within 2.5% of its length from the chord, otherwise a curve.
+4. Every run between corners (smoothed, corner zones trimmed) is a line if its RMS distance from
+   its chord is below 4.5% of the chord's length, otherwise a curve.
 5. Points within min(2.5% of the stroke length, 0.3 x the shorter neighbouring run) of a corner
    are corner points (the same convention the freeform template's ground truth uses).
 """
@@ -15,6 +15,17 @@ from __future__ import annotations
 import numpy as np
 
 CORNER, LINE, CURVE = 0, 1, 2
+
+
+LINE_RMS = 0.045
+
+
+def _smooth(q: np.ndarray, sigma: float) -> np.ndarray:
+    r = int(3 * sigma)
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    pad = np.concatenate([np.repeat(q[:1], r, 0), q, np.repeat(q[-1:], r, 0)])
+    return np.stack([np.convolve(pad[:, j], k, mode="valid") for j in range(3)], 1)
 
 
 def _resample(p: np.ndarray, n: int):
@@ -45,6 +56,7 @@ def segment(points, n_resample: int = 150, w: int = 3) -> np.ndarray:
         return np.full(n, LINE, dtype=np.int8)
     q, t, s = _resample(p, n_resample)
     m = len(q)
+    q = _smooth(q, 1.5)
     idx = np.arange(m)
     lo = np.clip(idx - w, 0, m - 1)
     hi = np.clip(idx + w, 0, m - 1)
@@ -111,10 +123,13 @@ def segment(points, n_resample: int = 150, w: int = 3) -> np.ndarray:
         if chord < 1e-9:
             labr[a:b + 1] = CURVE
             continue
-        u = (run[-1] - run[0]) / chord
-        off = run - run[0]
-        dev = np.linalg.norm(off - np.outer(off @ u, u), axis=1).max()
-        is_line = chord / max(path, 1e-12) > 0.985 and dev < 0.05 * path
+        # trim the corner zones, then RMS distance from the chord (robust to jitter)
+        k = max(1, (b - a) // 6)
+        core = run[k:len(run) - k] if len(run) > 2 * k + 2 else run
+        u = (core[-1] - core[0]) / max(np.linalg.norm(core[-1] - core[0]), 1e-12)
+        off = core - core[0]
+        dev = np.sqrt(np.mean(np.sum((off - np.outer(off @ u, u)) ** 2, axis=1)))
+        is_line = dev < LINE_RMS * max(np.linalg.norm(core[-1] - core[0]), 1e-12)
         labr[a:b + 1] = LINE if is_line else CURVE
     # back to the original points
     labels = labr[np.clip(np.round(s / max(L, 1e-12) * (m - 1)).astype(int), 0, m - 1)]

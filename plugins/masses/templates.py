@@ -98,13 +98,13 @@ def freeform_outline(rng: np.random.Generator):
         ein = np.roll(e, 1, 0)
         cosang = np.sum(-ein * e, 1) / (np.linalg.norm(ein, axis=1) * el)
         turn = np.degrees(np.arccos(np.clip(cosang, -1, 1)))  # interior angle
-        if (turn > 160).any():
+        if (turn > 150).any():
             continue
         break
     return _freeform_build(rng, n, v, curved)
 
 
-def _tangent_turn_ok(pieces, min_turn_deg: float = 30.0) -> bool:
+def _tangent_turn_ok(pieces, min_turn_deg: float = 40.0) -> bool:
     """Every junction of consecutive pieces turns by at least min_turn_deg (a visible corner)."""
     n = len(pieces)
     for i in range(n):
@@ -125,7 +125,7 @@ def _freeform_build(rng, n, v, curved):
         if curved[i]:
             chord = b - a
             L = np.linalg.norm(chord)
-            sag = L * rng.uniform(0.12, 0.4) * (1 if rng.random() < 0.75 else -1)
+            sag = L * rng.uniform(0.15, 0.4) * (1 if rng.random() < 0.75 else -1)
             # circular arc through a, b with sagitta sag (positive bulges outward for CCW)
             normal = np.array([chord[1], -chord[0]]) / L  # right of a->b = outward for CCW
             R = (L * L / 4 + sag * sag) / (2 * abs(sag))
