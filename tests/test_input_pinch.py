@@ -297,3 +297,38 @@ def test_replaying_the_same_frames_twice_gives_the_same_digest(make_engine):
     b.run(frames)
     assert a.digest() == b.digest()
     assert len(done_strokes(a)) == 4
+
+
+def test_cancel_deletes_the_last_stroke(make_engine):
+    a, b = line(20), line(20, z=0.1)
+    f = Frames().hand(a[0], 0.07).stroke(a).hand(a[-1], 0.07).hand(b[0], 0.07).stroke(b).hand(b[-1], 0.07)
+    f.hand(b[-1], 0.07, press="cancel")
+    eng = make_engine()
+    eng.run(f.frames)
+    (st,) = done_strokes(eng)
+    assert st.raw[0][2] == pytest.approx(0.0)
+
+
+def test_frame_sanitizing_is_idempotent_and_thorough():
+    from buildingsketch.systems.input import sanitize_frame
+
+    f = InputFrame(t=1.0, hands=[
+        Hand(side="right", thumb_tip=(0, 0.3, 0), index_tip=(0.01, 0.3, 0), confidence=0.4,
+             joints={"wrist": (0, 0.2, 0.1), "bad": (math.nan, 0, 0)}),
+        Hand(side="right", thumb_tip=(0, 0.3, 0), index_tip=(0.01, 0.3, 0), confidence=math.nan),
+        Hand(side="left", thumb_tip=(0, 0.3, 0), index_tip=(0, 0.3, 0), palm=(0, 99.0, 0), confidence=7.0),
+    ], head=(0, 1.6, 0, 0, 0, 0, 2.0), controllers=[
+        {"side": "right", "pose": [0, 1, 0, 0, 0, 0, 1], "trigger": "x"},
+        {"side": "up", "pose": None}, 5,
+        {"side": "left", "pose": [0, 1, math.inf, 0, 0, 0, 1], "trigger": 2.0},
+    ], mouse=[{"type": "move", "x": 1, "y": 2}, {"type": "move", "x": math.nan, "y": 0}, "junk"])
+    sanitize_frame(f)
+    rec = f.to_record()
+    sanitize_frame(f)
+    assert f.to_record() == rec
+    right, left = f.hand("right"), f.hand("left")
+    assert len(f.hands) == 2 and right.confidence == pytest.approx(0.4) and set(right.joints) == {"wrist"}
+    assert left.palm is None and left.confidence == 1.0
+    assert f.head == pytest.approx((0, 1.6, 0, 0, 0, 0, 1.0))
+    assert [(c["side"], c["pose"] is None, c["trigger"]) for c in f.controllers] == [("right", False, 0.0), ("left", True, 1.0)]
+    assert f.mouse == [{"type": "move", "x": 1, "y": 2}]
