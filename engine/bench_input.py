@@ -5,6 +5,7 @@ timing (±30 % around 90 Hz, with occasional doubled frames), the pinch closing 
 few frames, short tracking dropouts (22–90 ms) inside strokes, and stray NaN frames. Measured:
   * strokes detected / drawn, false splits and false merges per 100 strokes (targets 1.0 / 0 / 0);
   * the 1€ filter's added latency at a steady 0.3 m/s (ms) and its jitter reduction (mm RMS);
+  * how far captured rectangles' corners land from the true ones (p90, mm);
   * the per-frame cost of the input, pinch and capture systems together (ms).
 `run(quick)` returns `[{"name", "value", "unit", "target"}]`.
 """
@@ -201,6 +202,25 @@ def filter_jitter(jitter: float = 0.001, hz: float = 90.0, speed: float = 0.2, s
     return off_line(raw), off_line(filt)
 
 
+def corner_error(n: int = 30, seed: int = 3) -> float:
+    """p90 distance (mm) from a drawn rectangle's true corners to the captured Stroke.points:
+    how faithful filter + default pipeline keep corners (1 mm jitter, no dropouts)."""
+    rng = np.random.default_rng(seed)
+    errs = []
+    for _ in range(n):
+        poly = random_stroke(rng, "rect")
+        frames, _ = noisy_session([poly], rng, dropout_rate=0.0, nan_rate=0.0)
+        eng = _engine()
+        try:
+            for f in frames:
+                eng.step(f)
+            for _, st in eng.strokes(states=("done",)):
+                errs += [float(np.min(np.linalg.norm(st.points - c, axis=1))) for c in poly[1:-1]]
+        finally:
+            eng.close()
+    return float(np.percentile(errs, 90) * 1000.0) if errs else float("nan")
+
+
 def run(quick: bool = False) -> list[dict]:
     rng = np.random.default_rng(1234)
     n = 20 if quick else 100
@@ -221,6 +241,7 @@ def run(quick: bool = False) -> list[dict]:
         row("1€ filter added latency at 0.3 m/s", filter_latency(), "ms", "<= 15"),
         row("jitter off-path, raw", raw_mm, "mm RMS", "info (1 mm per axis)"),
         row("jitter off-path, filtered", filt_mm, "mm RMS", "< raw"),
+        row("rectangle corner error p90 (filter + pipeline)", corner_error(8 if quick else 30), "mm", "<= 4"),
         row("input+pinch+capture per frame", ms, "ms", "< 1"),
         row(f"frames simulated ({n} strokes)", len(frames), "frames", "info"),
     ]

@@ -14,6 +14,7 @@ def test_bench_input_quick():
     assert 0 < by["1€ filter added latency at 0.3 m/s"] <= 15
     assert by["jitter off-path, filtered"] < by["jitter off-path, raw"]
     assert by["input+pinch+capture per frame"] > 0
+    assert by["rectangle corner error p90 (filter + pipeline)"] <= 4
 
 
 def test_match_strokes_counts_splits_and_merges():
