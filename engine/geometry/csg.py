@@ -117,10 +117,13 @@ class Parts:
         code = np.zeros(nrun, dtype=np.int64)  # 0 const, 1 body, 2 cut, 3 roof
         val = np.full(nrun, WALL, dtype=np.int64)  # const material or body side material
         cdir = np.zeros((nrun, 3))
-        kinds = {"const": 0, "body": 1, "cut": 2, "roof": 3}
+        kinds = {"const": 0, "body": 1, "cut": 2, "roof": 3, "cutgroup": 4}
+        groups = []
         for k in range(nrun):
             role, data = self.roles.get(int(rid[k]), ("const", WALL))
             code[k] = kinds.get(role, 0)
+            if role == "cutgroup":
+                groups.append((k, data))
             if role == "cut":
                 cdir[k] = np.asarray(data, dtype=np.float64)
             elif role in ("const", "body"):
@@ -136,6 +139,18 @@ class Parts:
         mat[c] = np.where((nrm[c] * td[c]).sum(1) > 0.5, GLASS, FRAME)
         r = tc == 3
         mat[r] = np.where(np.abs(ny[r]) < 0.02, WALL, ROOF)
+        for k, (origins, normals, tangents) in groups:
+            s, e = int(ri[k]), int(ri[k + 1])
+            if e <= s:
+                continue
+            cen = v64[F[s:e]].mean(axis=1)
+            # each recess face belongs to the nearest window centre (windows are a tile apart,
+            # much farther than a recess is deep or wide)
+            from scipy.spatial import cKDTree
+
+            _, w = cKDTree(np.asarray(origins, dtype=np.float64)).query(cen)
+            d = (nrm[s:e] * np.asarray(normals)[w]).sum(1)
+            mat[s:e] = np.where(d > 0.5, GLASS, FRAME)
         mat = mat.astype(np.uint8)
         area = 0.5 * ln
         if (area <= MIN_AREA).any():

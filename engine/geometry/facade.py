@@ -40,7 +40,7 @@ WALLS = {
     "glass": {"depth": 0.10, "sill": 0.0},
 }
 WINDOWS = ("rect", "arched", "ribbon", "none")
-MAX_OPENINGS = 400  # beyond this the tile width grows so generation stays fast
+MAX_OPENINGS = 240  # beyond this the tile width grows so generation stays fast
 CORNER_DEG = 25.0
 
 
@@ -250,7 +250,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     min_w = style.r(0.6)
     tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w)
     if len(tiles["width"]) > MAX_OPENINGS:
-        spacing *= np.sqrt(len(tiles["width"]) / MAX_OPENINGS)
+        spacing *= len(tiles["width"]) / MAX_OPENINGS
         tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w)
         info["window_spacing_stretched"] = float(spacing * style.scale)
     door_tile = None
@@ -289,7 +289,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         w_all = np.minimum(0.45 * spacing, 0.6 * tiles["width"])
         mats = np.stack([tiles["t"], tiles["u"], tiles["n"], tiles["origin"]], axis=2)  # (N, 3, 4)
         cache: dict = {}
-        groups: dict = {}  # straight runs: all their windows share one outward normal
+        cuts, kept = [], []
         for ti in range(len(w_all)):
             if ti == door_tile:
                 continue
@@ -302,17 +302,14 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
                 else:
                     loc = csg.box((-w / 2, -win_h / 2, -depth), (w / 2, win_h / 2, out))
                 cache[key] = loc
-            cut = loc.transform(mats[ti])
-            ri = int(tiles["run"][ti])
-            if len(runs_idx[ri]) == 1:
-                groups.setdefault(ri, []).append(cut)
-            else:
-                cutters.append(parts.add(cut, "cut", tiles["n"][ti]))
+            cuts.append(loc.transform(mats[ti]))
+            kept.append(ti)
             info["windows"] += 1
-        for ri, cuts in sorted(groups.items()):
-            k = int(np.nonzero(tiles["run"] == ri)[0][0])
-            # windows of one facade never overlap: compose them (no boolean) under one id
-            cutters.append(parts.add(M.compose(cuts), "cut", tiles["n"][k]))
+        if cuts:
+            # windows never overlap each other: compose them (no boolean) under one id; each
+            # output triangle finds its window (nearest centre) to tell glass from reveal
+            cutters.append(parts.add(M.compose(cuts), "cutgroup",
+                                     (tiles["origin"][kept], tiles["n"][kept], tiles["t"][kept])))
         sill_levels = sorted({float(y0 + (f + 0.35) * fh) for f in np.unique(tiles["floor"]).astype(int)})
     if sill_out > 0 and sill_levels:
         sh = style.r(0.08)

@@ -356,8 +356,30 @@ def freeform_outline(points2d, labels) -> tuple[np.ndarray, list[dict]]:
         raise FitError("top outline collapses to fewer than 3 corners")
     poly = pg.ensure_ccw(poly)
     if not pg.is_simple(poly):
-        raise FitError("top outline crosses itself")
+        poly = _repair_small_loops(poly)
+        if poly is None:
+            raise FitError("top outline crosses itself")
     return poly, desc
+
+
+def _repair_small_loops(poly, keep: float = 0.95):
+    """Fitting can leave a tiny bow-tie where a curve meets a line at an acute corner. Keep the
+    largest piece of the repaired polygon when it holds >= `keep` of the area; a real
+    self-intersection (two big lobes) returns None."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    g = shapely.make_valid(Polygon(pg.as2d(poly)))
+    polys = [q for q in getattr(g, "geoms", [g]) if q.geom_type == "Polygon" and q.area > 0]
+    if not polys:
+        return None
+    total = sum(q.area for q in polys)
+    big = max(polys, key=lambda q: q.area)
+    if big.area < keep * total or len(big.interiors):
+        return None
+    out = np.asarray(big.exterior.coords)[:-1]
+    out = pg.ensure_ccw(pg.clean(out, 1e-9 + 1e-6 * pg.perimeter(out)))
+    return out if pg.is_simple(out) else None
 
 
 def fallback_segment(points) -> np.ndarray:

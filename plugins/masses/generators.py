@@ -154,10 +154,16 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
     if downs:
         offs, tilts = sk.facade_offsets(outline, runs, top_y, H, downs)
         if np.any(offs != 0):
-            b = pg.offset_edges(outline, offs)
-            if b is None:
-                raise Rejected("downward strokes tilt the facades so far that the base outline folds")
+            # too much tilt folds the base outline: reduce every tilt by the same factor until
+            # it does not (recorded in params), down to vertical facades
+            for f in (1.0, 0.8, 0.6, 0.4, 0.2, 0.0):
+                b = pg.offset_edges(outline, offs * f) if f > 0 else outline
+                if b is not None:
+                    break
             base_outline = b
+            if f < 1.0:
+                extra["tilt_scaled"] = f
+                tilts = [float(np.degrees(np.arctan(np.tan(np.radians(t)) * f))) for t in tilts]
     mesh, info = facade.build_mass(outline, base_outline, base_y, top_y, style, door=base_y <= 1e-9, runs=runs)
     params = {
         "kind": kind,
