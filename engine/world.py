@@ -145,6 +145,7 @@ class Engine:
         """Apply everything still in flight (end of a replay or a script)."""
         gen = self.systems[SYSTEM_ORDER.index("generation")]
         with self.active():
+            self.systems[SYSTEM_ORDER.index("capture")].finish_open()
             gen.drain()
             for name in ("hierarchy", "render"):
                 self.systems[SYSTEM_ORDER.index(name)].process(0.0)

@@ -116,8 +116,9 @@ class CaptureSystem(System):
             if st.moved and st.pinched:
                 stroke.samples.append((t, st.point.copy(), st.raw.copy()))
                 self.engine.events.emit("sketching", s.active_stroke)
-            if s.press is not None and s.press != "generate" and self._short(stroke):
-                self._discard(s.active_stroke, stroke)  # the pinch was on the panel
+            if s.press == "cancel" or (s.press is not None and s.press != "generate" and self._short(stroke)):
+                # Cancel while drawing drops the open stroke; a short one was the panel press
+                self._discard(s.active_stroke, stroke)
                 self._suppressed = st.pinched
                 return
             if not st.pinched or s.mode != "draw" or s.press == "generate":
@@ -136,6 +137,12 @@ class CaptureSystem(System):
             stroke.samples.append((t, st.point.copy(), st.raw.copy()))
             s.active_stroke = esper.create_entity(stroke)
             self.engine.events.emit("sketch_begin", s.active_stroke)
+
+    def finish_open(self) -> None:
+        """End the open stroke, if any (the session ends while the hand still pinches)."""
+        s = self.session
+        if s.active_stroke is not None:
+            self.finish(s.active_stroke, esper.component_for_entity(s.active_stroke, Stroke))
 
     def _short(self, stroke: Stroke) -> bool:
         pts = np.array([x[1] for x in stroke.samples], dtype=np.float64).reshape(-1, 3)

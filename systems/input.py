@@ -115,8 +115,11 @@ class InputSystem(System):
             self.engine.events.emit("mode_changed", old, mode)
 
     def cancel(self) -> None:
-        """Cancel = delete the last stroke drawn since the last Generate."""
+        """Cancel = delete the last stroke drawn since the last Generate. While a stroke is
+        open, that stroke is the last one: the capture system drops it."""
         s = self.session
+        if s.active_stroke is not None:
+            return
         if not s.pending_strokes:
             s.say("cancel: no stroke to delete")
             return

@@ -197,3 +197,31 @@ def test_idle_scene_does_no_per_block_work(make_engine):
     finally:
         h.HierarchySystem._update = orig
     assert calls == []
+
+
+def test_cancel_while_drawing_drops_the_open_stroke(make_engine):
+    sc = SessionScript()
+    sc.draw(square()).idle(2)
+    pts = square(cx=0.3)
+    sc.frame([sc._hand(pts[0], sc.open_gap)])
+    for p in pts[:25]:
+        sc.frame([sc._hand(p, sc.pinch_gap)])
+    sc.frame([sc._hand(pts[25], sc.pinch_gap)], press="cancel")
+    for p in pts[26:]:
+        sc.frame([sc._hand(p, sc.pinch_gap)])
+    sc.idle(3)
+    eng = make_engine()
+    eng.run(sc.frames)
+    assert len(eng.session.pending_strokes) == 1  # the first stroke stays, the open one went
+
+
+def test_session_ending_mid_pinch_keeps_the_stroke(make_engine):
+    sc = SessionScript()
+    pts = square()
+    sc.frame([sc._hand(pts[0], sc.open_gap)])
+    for p in pts:
+        sc.frame([sc._hand(p, sc.pinch_gap)])
+    eng = make_engine()
+    eng.run(sc.frames)
+    assert eng.session.active_stroke is None
+    assert len(eng.session.pending_strokes) == 1
