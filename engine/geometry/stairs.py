@@ -24,6 +24,26 @@ def _extrude_profile(prof_ty, n0, n1, mat):
     return cs.extrude(n1 - n0).translate((0.0, 0.0, n0)).transform(mat)
 
 
+def _extrude_triangulated(prof, tris, n0, n1, mat):
+    """A polygon in (t, y) with its own triangulation, extruded over n in [n0, n1] -> Manifold."""
+    P = np.asarray(prof, dtype=np.float64)
+    T = np.asarray(tris, dtype=np.int64)
+    area = 0.5 * (np.dot(P[:, 0], np.roll(P[:, 1], -1)) - np.dot(np.roll(P[:, 0], -1), P[:, 1]))
+    if area < 0:  # make the outline counter-clockwise in (t, y)
+        P = P[::-1].copy()
+        T = (len(P) - 1 - T)[:, ::-1]
+    # orient each triangle counter-clockwise in (t, y)
+    a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
+    cr = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    T = np.where((cr < 0)[:, None], T[:, ::-1], T)
+    m = len(P)
+    V = np.vstack([np.column_stack([P, np.full(m, n0)]), np.column_stack([P, np.full(m, n1)])])
+    i = np.arange(m)
+    j = (i + 1) % m
+    F = np.vstack([T + m, T[:, ::-1], np.stack([i, j, j + m], 1), np.stack([i, j + m, i + m], 1)])
+    return csg.solid(V, F).transform(mat)
+
+
 def switchback(origin_xz, t_dir, n_dir, base_y: float, floors: int, floor_h: float, r) -> tuple[Mesh, dict, np.ndarray]:
     """Stairs next to a facade. origin_xz: point on the facade base line at the stairs' centre;
     t_dir / n_dir: unit (x, z) along the facade and outward (the stairs start `r(0.05)` outside
@@ -60,19 +80,36 @@ def switchback(origin_xz, t_dir, n_dir, base_y: float, floors: int, floor_h: flo
     pieces = []
 
     def flight(y_s, forward):
-        # staircase profile rising `half` over `run`, overlapping the landings by eps at both ends
-        pts = [(-eps, 0.0)]
+        """Staircase profile rising `half` over `run` (overlapping the landings by eps at both
+        ends) and its triangulation. All inner step corners lie on one line, so a generic
+        triangulator may join three of them into a zero-area triangle: triangulate explicitly
+        (one tooth per step, the band under the pitch line fanned from a bottom corner)."""
+        e = [(-eps, 0.0)]
+        r = [(-eps, rise)]
+        for i in range(1, k):
+            e.append((i * tread, i * rise))
+            r.append((i * tread, (i + 1) * rise))
+        e.append((run + eps, half))
+        u1, u0 = (run + eps, half - th), (-eps, -th)
+        # polygon order: e0 r0 e1 r1 ... e_{k-1} r_{k-1} e_k u1 u0
+        pts = []
         for i in range(k):
-            pts.append((i * tread - (eps if i == 0 else 0.0), (i + 1) * rise))
-            pts.append(((i + 1) * tread + (eps if i == k - 1 else 0.0), (i + 1) * rise))
-        pts.append((run + eps, half - th))
-        pts.append((-eps, -th))
-        p = np.array(pts)
-        tt = t0 + p[:, 0] if forward else t1 - p[:, 0]
-        return np.column_stack([tt, y_s + p[:, 1]])
+            pts += [e[i], r[i]]
+        pts += [e[k], u1, u0]
+        P = np.array(pts, dtype=np.float64)
+        ie = [2 * i for i in range(k)] + [2 * k]
+        ir = [2 * i + 1 for i in range(k)]
+        iu1, iu0 = 2 * k + 1, 2 * k + 2
+        tris = [(ie[i], ir[i], ie[i + 1]) for i in range(k)]  # teeth
+        tris += [(iu0, ie[i], ie[i + 1]) for i in range(k)]  # band fan
+        tris += [(iu0, ie[k], iu1)]
+        P[:, 0] = t0 + P[:, 0] if forward else t1 - P[:, 0]
+        P[:, 1] += y_s
+        return P, np.array(tris, dtype=np.int64)
 
     def panel(y_s, forward):
-        ta, tb = (t0, t1) if forward else (t1, t0)
+        # panels stop short of the landings (dn), so no panel end face lies in a landing's face
+        ta, tb = (t0 + dn, t1 - dn) if forward else (t1 - dn, t0 + dn)
         return np.array([(ta, y_s - 0.5 * th), (tb, y_s + half - 0.5 * th), (tb, y_s + half + rail_h), (ta, y_s + rail_h)])
 
     def add(man, mat_id):
@@ -80,12 +117,12 @@ def switchback(origin_xz, t_dir, n_dir, base_y: float, floors: int, floor_h: flo
 
     for f in range(floors):
         y = f * floor_h
-        add(_extrude_profile(flight(y, True), nA0, nA1, mat), csg.STAIRS)
+        add(_extrude_triangulated(*flight(y, True), nA0, nA1, mat), csg.STAIRS)
         add(_extrude_profile(panel(y, True), nA1 - rail_t, nA1 + dn, mat), csg.FRAME)
         ym = y + half
         add(csg.box((t1, ym - th + dy, nA0 - dn), (t1 + land, ym + dy, nB1 + dn), mat), csg.STAIRS)
         add(csg.box((t1 + land - rail_t - dn, ym, nA0), (t1 + land - dn, ym + rail_h, nB1), mat), csg.FRAME)
-        add(_extrude_profile(flight(ym, False), nB0, nB1, mat), csg.STAIRS)
+        add(_extrude_triangulated(*flight(ym, False), nB0, nB1, mat), csg.STAIRS)
         add(_extrude_profile(panel(ym, False), nB1 - rail_t, nB1 + dn, mat), csg.FRAME)
         yt = y + floor_h
         add(csg.box((t0 - land, yt - th + dy, nA0 - dn), (t0, yt + dy, nB1 + dn), mat), csg.STAIRS)
