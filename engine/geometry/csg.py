@@ -119,6 +119,7 @@ class Parts:
         cdir = np.zeros((nrun, 3))
         kinds = {"const": 0, "body": 1, "cut": 2, "roof": 3, "cutgroup": 4}
         groups = []
+        bands = []  # body runs with sill courses: faces inside a band are frame
         for k in range(nrun):
             role, data = self.roles.get(int(rid[k]), ("const", WALL))
             code[k] = kinds.get(role, 0)
@@ -126,6 +127,9 @@ class Parts:
                 groups.append((k, data))
             if role == "cut":
                 cdir[k] = np.asarray(data, dtype=np.float64)
+            elif role == "body" and isinstance(data, tuple):
+                val[k] = int(data[0])
+                bands.append((k, data[1]))
             elif role in ("const", "body"):
                 val[k] = WALL if data is None else int(data)
         tc = np.repeat(code, counts)
@@ -139,6 +143,14 @@ class Parts:
         mat[c] = np.where((nrm[c] * td[c]).sum(1) > 0.5, GLASS, FRAME)
         r = tc == 3
         mat[r] = np.where(np.abs(ny[r]) < 0.02, WALL, ROOF)
+        for k, bl in bands:
+            s, e = int(ri[k]), int(ri[k + 1])
+            cy = v64[F[s:e], 1].mean(axis=1)
+            tol = 1e-9 + 1e-7 * float(np.abs(v64[:, 1]).max())
+            inb = np.zeros(e - s, dtype=bool)
+            for a, b in bl:
+                inb |= (cy >= a - tol) & (cy <= b + tol)
+            mat[s:e][inb] = FRAME
         for k, (origins, normals, tangents) in groups:
             s, e = int(ri[k]), int(ri[k + 1])
             if e <= s:

@@ -315,8 +315,15 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         sh = style.r(0.08)
         gap = min(style.r(0.02), 0.05 * win_h)
         rings = []
-        outl = _ring_outlines(base, top, sill_out, min(style.r(0.05), 0.5 * depth), sh, H)
         vertical = bool(np.allclose(base, top, atol=1e-12))
+        bands = [(ys - gap - sh, ys - gap) for ys in sill_levels]
+        q = pg.offset_edges(top, sill_out) if vertical else None
+        if q is not None and all(y0 < a < b < y1 for a, b in bands):
+            # vertical facades: the sill courses are part of the body mesh itself (no union)
+            BV, BF = banded_prism(top, q, y0, y1, bands)
+            body = parts.add(csg.solid(BV, BF), "body", (csg.GLASS if curtain else csg.WALL, bands))
+            sill_levels = []
+        outl = _ring_outlines(base, top, sill_out, min(style.r(0.05), 0.5 * depth), sh, H) if sill_levels else None
         proto = None
         for ys in sill_levels if outl is not None else ():
             if vertical:  # same outline on every floor: extrude once, translate copies
@@ -346,6 +353,61 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         mesh = plain.mesh(plain.add(csg.solid(V, F), "body", csg.GLASS if curtain else csg.WALL))
         info.update(windows=0, door=False, openings_fallback=str(e))
     return mesh, info
+
+
+def banded_prism(outline, outer, y0: float, y1: float, bands):
+    """A vertical prism over `outline` whose cross-section is `outer` (same vertex count, CCW)
+    inside each band (ya, yb): a body with continuous sill courses, built as one mesh."""
+    O = pg.as2d(outline)
+    Q = pg.as2d(outer)
+    k = len(O)
+
+    def ring(P, y):
+        return np.column_stack([P[:, 0], np.full(k, y), P[:, 1]])
+
+    verts, faces = [], []
+    count = 0
+
+    def block(P, y):
+        nonlocal count
+        verts.append(ring(P, y))
+        count += k
+        return count - k
+
+    i = np.arange(k)
+    j = (i + 1) % k
+
+    def wall(lo, hi):
+        faces.append(np.stack([lo + i, lo + j, hi + j], 1))
+        faces.append(np.stack([lo + i, hi + j, hi + i], 1))
+
+    def cap(P, start, up):
+        t = np.asarray(csg.m3.triangulate([np.column_stack([P[:, 0], -P[:, 1]])]), dtype=np.int64).reshape(-1, 3)
+        faces.append(t + start if up else (t + start)[:, ::-1])
+
+    # annulus between outer (start qs) and inner (start os) at one level
+    ann = np.asarray(csg.m3.triangulate([np.column_stack([Q[:, 0], -Q[:, 1]]),
+                                         np.column_stack([O[::-1, 0], -O[::-1, 1]])]), dtype=np.int64).reshape(-1, 3)
+
+    def annulus(qs, os_, up):
+        idx = np.concatenate([qs + np.arange(k), os_ + (k - 1 - np.arange(k))])
+        t = idx[ann]
+        faces.append(t if up else t[:, ::-1])
+
+    b0 = block(O, y0)
+    cap(O, b0, False)
+    prev = b0
+    for a, b in bands:
+        oa, qa, qb, ob = block(O, a), block(Q, a), block(Q, b), block(O, b)
+        wall(prev, oa)
+        annulus(qa, oa, False)
+        wall(qa, qb)
+        annulus(qb, ob, True)
+        prev = ob
+    t1 = block(O, y1)
+    wall(prev, t1)
+    cap(O, t1, True)
+    return np.vstack(verts), np.vstack(faces)
 
 
 def _ring_outlines(base, top, out, embed, height, H):

@@ -1,0 +1,20 @@
+"""The generation benchmark module's contract (engine/bench_generation.py)."""
+from __future__ import annotations
+
+import math
+
+from buildingsketch.engine import bench_generation
+
+
+def test_bench_generation_quick_contract():
+    rows = bench_generation.run(quick=True)
+    names = [r["name"] for r in rows]
+    assert len(names) == len(set(names))
+    for r in rows:
+        assert set(r) == {"name", "value", "unit", "target"}
+        assert isinstance(r["name"], str) and isinstance(r["unit"], str) and isinstance(r["target"], str)
+        assert isinstance(r["value"], float) and math.isfinite(r["value"])
+    by = {r["name"]: r["value"] for r in rows}
+    assert by["generation.footprint_iou_median"] >= 0.95
+    assert by["generation.height_error_median"] <= 5.0
+    assert any(n.startswith("generation.mass_10floors_") for n in names)
