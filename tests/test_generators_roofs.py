@@ -150,3 +150,12 @@ def test_roof_deterministic():
     b = R.hip(GenerateContext(strokes=s, appearance={}))
     assert a.mesh.vertices.tobytes() == b.mesh.vertices.tobytes()
     assert msgpack.packb(a.params) == msgpack.packb(b.params)
+
+
+def test_overhang_when_profile_reaches_past_walls():
+    rng = np.random.default_rng(RNG_SEED + 8)
+    blk = mass("cuboid", rect(0.12, 0.08), 0.2, rng)
+    g = R.hip(GenerateContext(strokes=profile("hip", rng, y=0.2, w=0.14), appearance={}, blocks=[blk]))
+    check(g)
+    assert g.params["fitted_to"] == 1 and g.params["overhang"] > 0.005
+    assert pg.area_from_above(g.footprint) > pg.area_from_above(blk.footprint)

@@ -294,13 +294,18 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
         elif len(top) == 4 and blk.block_type == "cuboid":
             fr = fitting.rect_frame(top)
             over = 0.0
+            # the profile clearly reaches past the walls (> 5% of the mass along it): the eaves
+            # overhang by that much (<= 15%) on every side
             if kind == "gable":
                 f0 = _best_axis(fr, np.array([-spec["dir"][1], spec["dir"][0]]))
                 Wm = 2 * f0["half_v"]
-                ext = (spec["width"] - Wm) / 2
-                if ext > 0.05 * Wm:  # the Λ clearly reaches past the walls: eaves overhang
-                    over = float(min(ext, 0.15 * Wm))
-                    fr = {**fr, "half_u": fr["half_u"] + over, "half_v": fr["half_v"] + over}
+            else:
+                f0 = _best_axis(fr, spec["dir"])
+                Wm = 2 * f0["half_u"]
+            ext = (spec["width"] - Wm) / 2
+            if ext > 0.05 * Wm:
+                over = float(min(ext, 0.15 * Wm))
+                fr = {**fr, "half_u": fr["half_u"] + over, "half_v": fr["half_v"] + over}
             mesh, H, f, info = _rect_roof(kind, spec, fr, base_y, "mass")
             params.update(info)
             params["overhang"] = over
