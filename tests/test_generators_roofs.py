@@ -159,3 +159,31 @@ def test_overhang_when_profile_reaches_past_walls():
     check(g)
     assert g.params["fitted_to"] == 1 and g.params["overhang"] > 0.005
     assert pg.area_from_above(g.footprint) > pg.area_from_above(blk.footprint)
+
+
+def test_fits_the_top_of_a_moved_tilted_mass():
+    rng = np.random.default_rng(RNG_SEED + 9)
+    R0 = rect(0.12, 0.08)
+    n = pg.outward_normals(R0)[0]
+    mid = 0.5 * (R0[0] + R0[1])
+    top = synth.noisy_loop(R0, 0.2, rng, jitter=0.0008)
+    down = synth.downward([mid[0], 0.2, mid[1]], 0.2, rng, tilt_out=n, tilt_deg=20, jitter=0.0008)
+    g = M.cuboid(GenerateContext(strokes=[top, down], appearance={"window": "none"}))
+    assert any(t != 0 for t in g.params["tilts_deg"])
+    # the engine moved it by (0.3, 0.05, -0.1) and turned it by 0.5 rad about its footprint centre
+    yaw, shift = 0.5, np.array([0.3, -0.1])
+    piv = g.footprint.mean(0)
+    c, s = np.cos(yaw), np.sin(yaw)
+
+    def place(p):
+        v = np.asarray(p) - piv
+        return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]], 1) + piv + shift
+
+    blk = BlockInfo(4, "cuboid", "mass", place(g.footprint), g.base_y + 0.05, g.top_y + 0.05, g.params)
+    want = place(np.asarray(g.params["top_outline"]))
+    ctr = want.mean(0)
+    st = profile("gable", rng, c=(ctr[0], ctr[1]), y=blk.top_y, w=0.1, yaw=-yaw)
+    r = R.gable(GenerateContext(strokes=st, appearance={}, blocks=[blk]))
+    check(r)
+    assert r.params["fitted_to"] == 4 and r.base_y == blk.top_y
+    assert pg.iou(r.footprint, want) > 0.999
