@@ -69,6 +69,19 @@ def run(quick: bool = False) -> list[dict]:
     out.append({"name": "generation.roof_p50", "value": _p50(lambda: roofs.gable(roof_ctx), n_time),
                 "unit": "ms", "target": "<= 5"})
 
+    t = np.arange(128) * (2 * np.pi / 128)
+    ell = pg.ensure_ccw(np.stack([0.08 * np.cos(t), 0.05 * np.sin(t)], 1))
+    cyl = GenerateContext(strokes=[synth.noisy_loop(ell, 0.15, rng)], appearance={})
+    out.append({"name": "generation.cylinder_typical_p50", "value": _p50(lambda: masses.cylinder(cyl), n_time),
+                "unit": "ms", "target": "info (16x10x15 m, rect windows)"})
+    from buildingsketch.plugins.stairs import generators as stairs_gen
+
+    tt = np.linspace(0, 1, 240)
+    wave = np.column_stack([0.01 * np.sin(2 * np.pi * 4 * tt), 0.02 + 0.12 * tt, np.full(240, 0.07)]).astype(np.float32)
+    st_ctx = GenerateContext(strokes=[wave], appearance={}, blocks=[blk])
+    out.append({"name": "generation.stairs_p50", "value": _p50(lambda: stairs_gen.stairs(st_ctx), max(3, n_time // 3)),
+                "unit": "ms", "target": "info (5 floors)"})
+
     # footprint accuracy
     ious = {"cuboid": [], "cylinder": [], "freeform": []}
     rejected = 0

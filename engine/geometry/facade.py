@@ -231,13 +231,14 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     parts = csg.Parts()
     curtain = style.wall == "glass"
     V, F = csg.prism_between(base, top, y0, y1)
-    body = parts.add(csg.solid(V, F), "body", csg.GLASS if curtain else csg.WALL)
+    side = csg.GLASS if curtain else csg.WALL
+    body = None  # built below: the plain prism, or the prism with sill courses
     floors = max(1, int(round(H / style.floor_height)))
     fh = H / floors
     info = {"floors": floors, "floor_height": float(fh), "windows": 0, "door": False,
             "window": style.window, "wall": style.wall}
     if style.window == "none" and not curtain:
-        return parts.mesh(body), info
+        return parts.mesh(parts.add(csg.solid(V, F), "body", side)), info
     wall = WALLS[style.wall]
     depth = min(style.r(wall["depth"]), 0.08 * fh * floors, 0.2 * np.sqrt(abs(pg.area_from_above(top))))
     out = max(style.r(0.5), 2 * depth)
@@ -321,7 +322,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         if q is not None and all(y0 < a < b < y1 for a, b in bands):
             # vertical facades: the sill courses are part of the body mesh itself (no union)
             BV, BF = banded_prism(top, q, y0, y1, bands)
-            body = parts.add(csg.solid(BV, BF), "body", (csg.GLASS if curtain else csg.WALL, bands))
+            body = parts.add(csg.solid(BV, BF), "body", (side, bands))
             sill_levels = []
         outl = _ring_outlines(base, top, sill_out, min(style.r(0.05), 0.5 * depth), sh, H) if sill_levels else None
         proto = None
@@ -336,6 +337,8 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
                 rings.append(ring)
         if rings:  # disjoint rings: compose them, one union (much cheaper than a batch union)
             adds.append(parts.add(M.compose(rings), "const", csg.FRAME))
+    if body is None:
+        body = parts.add(csg.solid(V, F), "body", side)
     if not cutters and not adds:
         return parts.mesh(body), info
     try:
@@ -350,7 +353,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
             raise csg.CSGError(problem)
     except csg.CSGError as e:
         plain = csg.Parts()
-        mesh = plain.mesh(plain.add(csg.solid(V, F), "body", csg.GLASS if curtain else csg.WALL))
+        mesh = plain.mesh(plain.add(csg.solid(V, F), "body", side))
         info.update(windows=0, door=False, openings_fallback=str(e))
     return mesh, info
 
