@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 import manifold3d as m3
+from scipy.spatial import cKDTree  # imported here so the first Generate does not pay for it
 
 from buildingsketch.engine.mesh import MATERIAL_ID, Mesh
 
@@ -158,8 +159,6 @@ class Parts:
             cen = v64[F[s:e]].mean(axis=1)
             # each recess face belongs to the nearest window centre (windows are a tile apart,
             # much farther than a recess is deep or wide)
-            from scipy.spatial import cKDTree
-
             _, w = cKDTree(np.asarray(origins, dtype=np.float64)).query(cen)
             d = (nrm[s:e] * np.asarray(normals)[w]).sum(1)
             mat[s:e] = np.where(d > 0.5, GLASS, FRAME)
@@ -176,8 +175,6 @@ MIN_AREA = 1e-14  # m^2: a triangle with 0.1 um sides
 def weld_slivers(V, F, mat, eps: float = 1e-7):
     """Merge vertices closer than eps (manifold3d sometimes leaves needle triangles where a cutter
     edge passes through a facade corner) and drop the triangles that collapse."""
-    from scipy.spatial import cKDTree
-
     v = np.asarray(V, dtype=np.float64)
     pairs = cKDTree(v).query_pairs(eps, output_type="ndarray")
     parent = np.arange(len(v))

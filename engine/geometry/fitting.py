@@ -18,6 +18,7 @@ All functions take (N, 2) float arrays in (x, z) and return CCW-from-above outli
 from __future__ import annotations
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
 from buildingsketch.engine.geometry import polygon as pg
 
@@ -237,8 +238,6 @@ def _fit_line(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _hermite_curve(q: np.ndarray, spacing: float, closed: bool = False) -> np.ndarray:
     """Smooth a run of points, resample it by arc length and evaluate a cubic Hermite spline
     (Catmull-Rom tangents) through the resampled points."""
-    from scipy.interpolate import CubicHermiteSpline
-
     q = np.asarray(q, dtype=np.float64)
     k = 2  # moving average half-width
     if len(q) > 2 * k + 1:
