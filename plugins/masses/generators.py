@@ -165,6 +165,9 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
                 extra["tilt_scaled"] = f
                 tilts = [float(np.degrees(np.arctan(np.tan(np.radians(t)) * f))) for t in tilts]
     mesh, info = facade.build_mass(outline, base_outline, base_y, top_y, style, door=base_y <= 1e-9, runs=runs)
+    problem = csg.mesh_problem(mesh, watertight=False)
+    if problem is not None:  # never expected: manifold3d output is checked on the way
+        raise Rejected(f"{kind} mesh is invalid: {problem}")
     params = {
         "kind": kind,
         "top_outline": _pts(outline),
