@@ -125,6 +125,9 @@ def test_freeform_with_and_without_segmenter():
 
     g3 = G.freeform(ctx([s], segment=broken))  # a broken segmenter falls back
     check(g3)
+    g4 = G.freeform(ctx([s], segment=lambda p: np.zeros(len(p), dtype=np.int8)))  # all corners: unusable
+    check(g4)
+    assert g4.params["segmenter"] != "context"
 
 
 def test_appearance_changes_mesh():

@@ -34,10 +34,15 @@ def segment_labels(ctx: GenerateContext, pts3: np.ndarray) -> tuple[np.ndarray, 
     """Per-point labels 0 corner / 1 line / 2 curve for the top loop: the engine's segmenter
     (ctx.segment), else the recognition package's straw segmenter, else the tiny fallback."""
     n = len(pts3)
+
+    def usable(lab):
+        # the right length, and at least 3 points that are not corners
+        return len(lab) == n and np.isfinite(lab).all() and int(np.isin(lab, (1, 2)).sum()) >= 3
+
     if ctx.segment is not None:
         try:
-            lab = np.asarray(ctx.segment(np.ascontiguousarray(pts3, dtype=np.float32))).reshape(-1)
-            if len(lab) == n:
+            lab = np.asarray(ctx.segment(np.ascontiguousarray(pts3, dtype=np.float32)), dtype=np.float64).reshape(-1)
+            if usable(lab):
                 return lab.astype(np.int64), "context"
         except Exception:  # a broken segmenter must not break generation
             pass
@@ -47,8 +52,8 @@ def segment_labels(ctx: GenerateContext, pts3: np.ndarray) -> tuple[np.ndarray, 
         straw_segment = None
     if straw_segment is not None:
         try:
-            lab = np.asarray(straw_segment(np.ascontiguousarray(pts3, dtype=np.float32))).reshape(-1)
-            if len(lab) == n:
+            lab = np.asarray(straw_segment(np.ascontiguousarray(pts3, dtype=np.float32)), dtype=np.float64).reshape(-1)
+            if usable(lab):
                 return lab.astype(np.int64), "straw"
         except Exception:
             pass
