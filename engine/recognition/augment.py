@@ -176,7 +176,10 @@ def _global(strokes, rng, lv: Level, yaw=True):
         ax[1] = 0
         R = _rot_axis(ax, np.radians(rng.uniform(0, lv.tilt_deg))) @ R
     ext = np.ptp(allp, axis=0).max()
-    target = np.clip(ext * rng.uniform(0.7, 1.4), 0.05, 0.6)
+    if rng.random() < 0.2:  # small drawings are the hardest (noise is in millimetres): more of them
+        target = rng.uniform(0.05, 0.12)
+    else:
+        target = np.clip(ext * rng.uniform(0.7, 1.4), 0.05, 0.6)
     k = target / max(ext, 1e-9)
     out = []
     for s in strokes:

@@ -3,7 +3,8 @@
 Classifier input (BuildingSketch §4.1): the strokes are concatenated into one sequence of points
 (x, y, z, s) with s the stroke index, normalised to zero mean and the unit sphere, keeping the up
 axis. To make it cheap and independent of the tracker's sampling, each stroke is first resampled
-by arc length (the whole drawing gets `seq_len(n_strokes)` points, at least 4 per stroke). Two
+by arc length after a 5-point moving average (the whole drawing gets `seq_len(n_strokes)` = 60 + 12
+per stroke points, at most 120, at least 4 per stroke, shared by length x curviness). Two
 canonicalisations remove nuisance variation before the network sees it:
   * strokes are ordered by mean height, top first (BuildingSketch §4.3: "the top stroke can be
     located according to their Y-positions"), so drawing order does not matter;
@@ -30,7 +31,7 @@ SEG_MAX_POINTS = 500
 
 
 def seq_len(n_strokes: int) -> int:
-    return int(min(96, 56 + 8 * n_strokes))
+    return int(min(120, 60 + 12 * n_strokes))
 
 
 def as_strokes(strokes) -> list[np.ndarray]:
@@ -86,6 +87,14 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     if float(np.ptp(allp, axis=0).max()) < 1e-4:
         return None
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    # light smoothing against jitter: 5-point moving average within each stroke
+    ends = starts + sizes - 1
+    sid = np.repeat(np.arange(n), sizes)
+    ii = np.arange(len(allp))
+    lo = np.maximum(ii - 2, starts[sid])
+    hi = np.minimum(ii + 2, ends[sid])
+    C = np.concatenate([np.zeros((1, 3)), np.cumsum(allp, axis=0)])
+    allp = (C[hi + 1] - C[lo]) / (hi - lo + 1)[:, None]
     seg = np.sqrt((np.diff(allp, axis=0) ** 2).sum(axis=1))
     seg[starts[1:] - 1] = 0.0  # no length across pen lifts
     cs = np.concatenate([[0.0], np.cumsum(seg)])
@@ -96,7 +105,11 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     T = seq_len(n)
     base = 4
     tot = lengths.sum()
-    share = lengths / tot if tot > 0 else np.full(n, 1.0 / n)
+    # points per stroke by length x curviness (path / chord, at most 4): a long straight
+    # downward stroke needs few points, a small closed outline many
+    chord = np.sqrt(((allp[ends] - allp[starts]) ** 2).sum(axis=1))
+    wgt = lengths * np.clip(lengths / np.maximum(chord, 1e-9), 1.0, 4.0)
+    share = wgt / wgt.sum() if wgt.sum() > 0 else np.full(n, 1.0 / n)
     counts = base + np.floor(share * (T - base * n)).astype(int)
     counts[np.argmax(share)] += T - counts.sum()
     # one global, strictly increasing arc-length axis: stroke k lives in [off_k, off_k + L_k]
@@ -104,16 +117,14 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     off = cs[starts] * 0.0 + np.arange(n) * gap  # offsets per stroke
     xp = cs - np.repeat(cs[starts], sizes) + np.repeat(off, sizes)
     xp = xp + np.arange(len(xp)) * 1e-12  # repeated points: keep xp increasing
-    tq = []
-    for k in order:
-        c = int(counts[k])
-        tq.append(off[k] + np.linspace(0.0, lengths[k], c) + (starts[k] * 1e-12 if c else 0))
-    tq = np.concatenate(tq)
-    p = np.stack([np.interp(tq, xp, allp[:, j]) for j in range(3)], 1)
     oc = counts[order]
+    bnd = np.concatenate([[0], np.cumsum(oc)])
+    rep = np.repeat(order, oc)
+    local = np.arange(T) - np.repeat(bnd[:-1], oc)
+    tq = off[rep] + lengths[rep] * (local / np.maximum(counts[rep] - 1, 1)) + starts[rep] * 1e-12
+    p = np.stack([np.interp(tq, xp, allp[:, j]) for j in range(3)], 1)
     first = np.zeros(T)
     last = np.zeros(T)
-    bnd = np.concatenate([[0], np.cumsum(oc)])
     first[bnd[:-1]] = 1
     last[bnd[1:] - 1] = 1
     sidx = np.repeat(np.arange(n) / 4.0, oc)

@@ -627,7 +627,8 @@ def run(args) -> int:
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     sums = []
     for name in ("recognizer.onnx", "recognizer.json", "segmenter.onnx"):
-        sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
+        if (out / name).exists():
+            sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
     (out / "SHA256SUMS").write_text("\n".join(sums) + "\n")
     log(f"wrote {out} in {time.time() - t_start:.0f} s")
     return 0
