@@ -30,10 +30,11 @@ class Level:
     gap: float  # max |gap or overshoot| as a fraction of the perimeter
     hook_mm: tuple[float, float]
     warp: float  # unevenness of sampling
+    small: float = 0.0  # extra share of drawings rescaled to 5-12 cm (training only)
 
 
 LEVELS = {
-    "train": Level(8.0, (0.3, 1.8), (0.0, 1.2), (0.0, 6.0), 0.12, (1.0, 6.0), 0.5),
+    "train": Level(8.0, (0.3, 1.8), (0.0, 1.2), (0.0, 6.0), 0.12, (1.0, 6.0), 0.5, 0.2),
     "test": Level(12.0, (0.8, 2.0), (0.5, 1.5), (1.0, 8.0), 0.15, (2.0, 8.0), 0.7),
     "none": Level(0.0, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, (0.0, 0.0), 0.0),
 }
@@ -176,7 +177,7 @@ def _global(strokes, rng, lv: Level, yaw=True):
         ax[1] = 0
         R = _rot_axis(ax, np.radians(rng.uniform(0, lv.tilt_deg))) @ R
     ext = np.ptp(allp, axis=0).max()
-    if rng.random() < 0.2:  # small drawings are the hardest (noise is in millimetres): more of them
+    if rng.random() < lv.small:  # small drawings are the hardest (noise is in millimetres): more of them
         target = rng.uniform(0.05, 0.12)
     else:
         target = np.clip(ext * rng.uniform(0.7, 1.4), 0.05, 0.6)

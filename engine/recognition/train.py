@@ -4,8 +4,9 @@
 
 1. Data, all from the registry: every registered type's template, augmented (augment.py, train
    level); `__none__` negatives (augment.negative: two blocks at once, truncated outlines,
-   scribbles, line bundles); and `--aux` auxiliary shape families (random 3-D polylines and
-   curves, each family a fixed random shape plus per-sample variation). The auxiliary families
+   scribbles, line bundles); and `--aux` (96) auxiliary shape families (random polylines and
+   curves, half of them flattened into a horizontal, vertical or random plane; each family a
+   fixed random shape plus per-sample variation). The auxiliary families
    are never predicted: they teach the embedding to separate shapes in general, so that a
    third-party type's prototype lands in its own place (see docs/recognition.md).
 2. The classifier: LSTM(9 -> 64) over the resampled sequence, [last output, mean output] ->
@@ -53,8 +54,15 @@ def aux_family(seed: int):
     for _ in range(n_strokes):
         k = int(r.integers(3, 8))
         ctrl = r.uniform(-0.5, 0.5, (k, 3))
-        if r.random() < 0.3:  # flatten into a random plane: many drawings are planar
-            nrm = r.normal(size=3)
+        u = r.random()
+        if u < 0.5:  # flatten: most drawings are planar, horizontal (like outlines) or vertical
+            if u < 0.25:
+                nrm = np.array([0.0, 1.0, 0.0])
+            elif u < 0.4:
+                a = r.uniform(0, np.pi)
+                nrm = np.array([np.cos(a), 0.0, np.sin(a)])
+            else:
+                nrm = r.normal(size=3)
             nrm /= np.linalg.norm(nrm)
             ctrl -= np.outer(ctrl @ nrm, nrm)
         closed = r.random() < 0.2
@@ -380,13 +388,13 @@ def export_models(emb, seg, out: Path, log=print):
 # ----------------------------------------------------------------------------- evaluation
 def calibrate_threshold(conf_pos, correct, conf_neg):
     """Threshold maximising (accepted-and-correct positives + rejected negatives) / 2, with at
-    least 99% of correct positives accepted."""
+    least 99.5% of correctly classified positives accepted."""
     conf_pos = np.asarray(conf_pos)
     correct = np.asarray(correct, bool)
     conf_neg = np.asarray(conf_neg)
     cands = np.unique(np.concatenate([conf_pos, conf_neg, [0.0]]))
     best, best_t = -1.0, 0.0
-    floor = np.quantile(conf_pos[correct], 0.01) if correct.any() else 0.0
+    floor = np.quantile(conf_pos[correct], 0.005) if correct.any() else 0.0
     for t in cands:
         if t > floor:
             break
@@ -543,12 +551,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="tiny data and few epochs (smoke test)")
     parser.add_argument("--minutes", type=float, default=10.0, help="wall-clock budget for training")
     parser.add_argument("--per-class", type=int, default=2400)
-    parser.add_argument("--aux", type=int, default=64, help="auxiliary shape families")
+    parser.add_argument("--aux", type=int, default=96, help="auxiliary shape families")
     parser.add_argument("--epochs", type=int, default=14)
     parser.add_argument("--seg-samples", type=int, default=6000)
     parser.add_argument("--seg-epochs", type=int, default=20)
-    parser.add_argument("--part", choices=("all", "classifier", "segmenter"), default="all",
-                        help="train only one model (the other is kept from --out)")
+    parser.add_argument("--part", choices=("all", "classifier", "segmenter", "eval"), default="all",
+                        help="train only one model (the other is kept from --out), or only re-evaluate")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -566,7 +574,7 @@ def run(args) -> int:
     q = args.quick
     per_class = 60 if q else args.per_class
     n_aux = 8 if q else args.aux
-    per_aux = 20 if q else max(40, args.per_class // 30)
+    per_aux = 20 if q else max(40, args.per_class // 32)
     n_neg = 100 if q else args.per_class
     epochs = 2 if q else args.epochs
     seg_n = 200 if q else args.seg_samples
@@ -605,7 +613,7 @@ def run(args) -> int:
                                           time.time() + share * remaining, progress, log)
     if part in ("all", "segmenter"):
         seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
-    diffs = export_models(emb, seg, out, log)
+    diffs = export_models(emb, seg, out, log) if part != "eval" else {}
     if emb is not None:
         meta = {"format": 1, "features": F.CLS_FEATURES, "dim": DIM, "scale": SCALE, "margin": MARGIN,
                 "hidden": HIDDEN, "classes": cls_names[:len(reg) + 1],
