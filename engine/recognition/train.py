@@ -386,24 +386,23 @@ def export_models(emb, seg, out: Path, log=print):
 
 
 # ----------------------------------------------------------------------------- evaluation
-def calibrate_threshold(conf_pos, correct, conf_neg):
+def calibrate_threshold(conf_pos, correct, conf_neg, tol: float = 0.003):
     """Threshold maximising (accepted-and-correct positives + rejected negatives) / 2, with at
-    least 99.5% of correctly classified positives accepted."""
+    least 99.5% of correctly classified positives accepted; among thresholds within `tol` of the
+    best score, the lowest."""
     conf_pos = np.asarray(conf_pos)
     correct = np.asarray(correct, bool)
     conf_neg = np.asarray(conf_neg)
     cands = np.unique(np.concatenate([conf_pos, conf_neg, [0.0]]))
-    best, best_t = -1.0, 0.0
     floor = np.quantile(conf_pos[correct], 0.005) if correct.any() else 0.0
-    for t in cands:
-        if t > floor:
-            break
-        acc = (correct & (conf_pos >= t)).mean()
-        rej = (conf_neg < t).mean() if len(conf_neg) else 1.0
-        score = 0.5 * (acc + rej)
-        if score > best:
-            best, best_t = score, float(t)
-    return best_t
+    cands = cands[cands <= floor]
+    acc = np.array([(correct & (conf_pos >= t)).mean() for t in cands])
+    rej = np.array([(conf_neg < t).mean() if len(conf_neg) else 1.0 for t in cands])
+    score = 0.5 * (acc + rej)
+    # the lowest threshold within `tol` of the best score: no stricter than the data justify,
+    # which leaves room for plug-in types whose prototypes give wider confidence spreads
+    ok = np.flatnonzero(score >= score.max() - tol)
+    return float(cands[ok[0]])
 
 
 def _confusion_png(cm, rows, cols, path: Path, title: str):
