@@ -11,6 +11,9 @@ def write_atomic(path, data: bytes) -> None:
     os.makedirs(d, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=d)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; the target gets the usual mode
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

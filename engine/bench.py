@@ -24,23 +24,33 @@ def _row(name, value, unit, target=""):
     return {"name": name, "value": round(float(value), 4), "unit": unit, "target": target}
 
 
-def template_strokes(block_type: str, seed: int, at=None, size: float | None = None, registry=None):
-    """A plug-in template's strokes, optionally moved so their footprint centre is at `at`
-    (x, z) and scaled so the footprint is `size` across."""
+def template_strokes(block_type: str, seed: int, at=None, size: float | None = None, top: float | None = None,
+                     bottom: float | None = None, outline_only: bool = False, registry=None) -> list[np.ndarray]:
+    """A plug-in template's strokes, placed: footprint centre moved to `at` (x, z), scaled
+    uniformly so the footprint is `size` across, then shifted so the highest point is at `top`
+    or the lowest at `bottom`. `outline_only` keeps just the highest stroke (a mass's top
+    outline without downward strokes, so the block reaches the ground)."""
     from buildingsketch.engine.plugin_api import default_registry
 
     reg = registry or default_registry()
     strokes = [np.asarray(s, dtype=np.float64) for s in reg[block_type].template(np.random.default_rng(seed))]
-    if at is None:
-        return [s.astype(np.float32) for s in strokes]
+    if outline_only:
+        strokes = [max(strokes, key=lambda s: float(s[:, 1].mean()))]
     pts = np.concatenate(strokes)
-    c = (pts.min(axis=0) + pts.max(axis=0)) / 2.0
-    k = 1.0 if size is None else size / max(float(np.ptp(pts[:, [0, 2]], axis=0).max()), 1e-6)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    c = (lo + hi) / 2.0
+    k = 1.0 if size is None else size / max(float((hi - lo)[[0, 2]].max()), 1e-6)
+    at = c[[0, 2]] if at is None else np.asarray(at, dtype=np.float64)
+    dy = 0.0
+    if top is not None:
+        dy = top - hi[1]
+    elif bottom is not None:
+        dy = bottom - (hi[1] + (lo[1] - hi[1]) * k)
     out = []
     for s in strokes:
         v = s.copy()
-        v[:, [0, 2]] = (v[:, [0, 2]] - c[[0, 2]]) * k + np.asarray(at)
-        v[:, 1] = pts[:, 1].max() + (v[:, 1] - pts[:, 1].max()) * k
+        v[:, [0, 2]] = (v[:, [0, 2]] - c[[0, 2]]) * k + at
+        v[:, 1] = hi[1] + (v[:, 1] - hi[1]) * k + dy
         out.append(v.astype(np.float32))
     return out
 

@@ -1,9 +1,10 @@
 """Synthesize the bundled demo session (assets/sessions/demo.bsrec).
 
 Until a real session is recorded in the desktop or VR app, the demo is synthesized: a scripted
-hand (engine/input/synth.py) draws strokes from the built-in plug-ins' own stroke templates, with
-the hand jitter a tracker gives, and presses Generate after each block. The engine records it
-exactly as it records a live session, footer digest included.
+hand (engine/input/synth.py) draws strokes from the built-in plug-ins' own stroke templates,
+placed into a small street and given a tracker's 1.5 mm jitter, and presses Generate after each
+block. The engine records it exactly as it records a live session, footer digest included.
+Re-run it whenever the models in assets/models change (the recording names their hashes).
 
     python scripts/make_demo_session.py [--out assets/sessions/demo.bsrec]
 """
@@ -13,40 +14,40 @@ import argparse
 
 import numpy as np
 
-from buildingsketch.engine.bench import template_strokes
+from buildingsketch.engine.bench import template_strokes as placed
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.world import Engine
+
+GAP = 0.004  # roofs are drawn a few millimetres above the mass they sit on
 
 
 def jitter(strokes, rng, sigma=0.0015):
     return [s + rng.normal(0, sigma, s.shape).astype(np.float32) for s in strokes]
 
 
-def lift(strokes, dy):
-    return [s + np.array([0, dy, 0], dtype=np.float32) for s in strokes]
-
-
 def script(rng) -> SessionScript:
     sc = SessionScript()
     sc.idle(30)
-    # 1. a cuboid tower with a gable roof on it
-    tower = template_strokes("cuboid", 11, at=(0.0, 0.0), size=0.16)
-    sc.generate(jitter(tower, rng), appearance={"wall": "brick", "window": "rect", "floor_height": 3.0})
-    top = max(float(s[:, 1].max()) for s in tower)
-    roof = template_strokes("gable", 12, at=(0.0, 0.0), size=0.16)
-    base = min(float(s[:, 1].min()) for s in roof)
-    sc.generate(jitter(lift(roof, top - base + 0.004), rng))
-    # 2. a cylinder beside it with a cone roof
-    cyl = template_strokes("cylinder", 13, at=(0.3, 0.05), size=0.12)
-    sc.generate(jitter(cyl, rng), appearance={"wall": "stucco", "window": "arched"})
-    top = max(float(s[:, 1].max()) for s in cyl)
-    cone = template_strokes("cone", 14, at=(0.3, 0.05), size=0.12)
-    base = min(float(s[:, 1].min()) for s in cone)
-    sc.generate(jitter(lift(cone, top - base + 0.004), rng))
-    # 3. a freeform block
-    sc.generate(jitter(template_strokes("freeform", 15, at=(-0.3, 0.1), size=0.18), rng),
-                appearance={"wall": "concrete", "window": "ribbon"})
+
+    def block(kind, seed, appearance=None, **where):
+        sc.generate(jitter(placed(kind, seed, **where), rng), appearance=appearance)
+
+    # a 12-floor office tower with a hip roof
+    block("cuboid", 11, {"wall": "concrete", "window": "rect", "floor_height": 3.0},
+          at=(-0.02, 0.0), size=0.13, top=0.36, outline_only=True)
+    block("hip", 12, at=(-0.02, 0.0), size=0.09, bottom=0.36 + GAP)
+    # a brick house with a gable roof
+    block("cuboid", 21, {"wall": "brick", "window": "rect", "floor_height": 3.0},
+          at=(0.2, 0.04), size=0.11, top=0.07, outline_only=True)
+    block("gable", 22, at=(0.2, 0.04), size=0.07, bottom=0.07 + GAP)
+    # a stucco round tower with a dome
+    block("cylinder", 31, {"wall": "stucco", "window": "arched", "floor_height": 3.5},
+          at=(-0.25, 0.1), size=0.09, top=0.2, outline_only=True)
+    block("dome", 32, at=(-0.25, 0.1), size=0.09, bottom=0.2 + GAP)
+    # a freeform pavilion with ribbon windows
+    block("freeform", 41, {"wall": "glass", "window": "ribbon", "floor_height": 4.0},
+          at=(0.05, -0.25), size=0.17, top=0.12, outline_only=True)
     sc.idle(30)
     return sc
 
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
     eng.stop_recording()
     print(f"wrote {args.out}: {len(sc.frames)} frames, {len(eng.blocks())} blocks, "
           f"{len(eng.session.rejected)} rejected, digest {eng.digest()[:16]}")
+    for _, p in eng.blocks():
+        print(f"  {p.block_type} conf {p.confidence:.2f}")
     for r in eng.session.rejected:
         print("  rejected:", r.reason)
     eng.close()
