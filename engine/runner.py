@@ -100,9 +100,14 @@ def sketch(path, config: Config | None = None, registry=None, recognizer=None) -
 
 
 def run_entries(eng: Engine, entries: list[dict]) -> None:
+    from buildingsketch.engine.commands import DeleteStrokes
+
     dt = 1.0 / eng.config.tick_hz
-    t = 0.0
+    t = eng.session.frame.t if eng.session.frame is not None else 0.0
     for entry in entries:
+        if eng.session.pending_strokes:  # a rejected entry's strokes must not leak into the next
+            with eng.active():
+                eng.commands.push(DeleteStrokes(list(eng.session.pending_strokes)))
         for st in entry["strokes"]:
             times = t + dt * np.arange(len(st))
             eng.session.injected.append((np.asarray(st, dtype=np.float32), times))

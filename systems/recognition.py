@@ -3,7 +3,8 @@
 While the user draws, it recognizes the pending strokes plus the open one every
 `live_recognition_every` frames and emits `recognized`, so the user sees the type before pressing
 Generate. On Generate it recognizes the strokes drawn since the last Generate and queues a
-GenerateRequest for the generation system. An unrecognized result still becomes a request (with
+GenerateRequest for the generation system. It reads the strokes' raw samples: the recognizer
+was trained on tracker-rate samples (slow at corners), not on the pipeline's resampled points. An unrecognized result still becomes a request (with
 label None): the generation system reports it and keeps the strokes.
 """
 from __future__ import annotations
@@ -40,8 +41,8 @@ class RecognitionSystem(System):
         if self._since_live < self.engine.config.live_recognition_every:
             return
         self._since_live = 0
-        strokes = [esper.component_for_entity(e, Stroke).points for e in s.pending_strokes]
-        open_pts = np.array([x[1] for x in esper.component_for_entity(s.active_stroke, Stroke).samples], dtype=np.float32)
+        strokes = [esper.component_for_entity(e, Stroke).raw for e in s.pending_strokes]
+        open_pts = np.array([x[2] for x in esper.component_for_entity(s.active_stroke, Stroke).samples], dtype=np.float32)
         if len(open_pts) < 5:
             return
         try:
@@ -59,7 +60,7 @@ class RecognitionSystem(System):
             return
         s.entry_counter += 1
         ids = tuple(s.pending_strokes)
-        strokes = [esper.component_for_entity(e, Stroke).points for e in ids]
+        strokes = [esper.component_for_entity(e, Stroke).raw for e in ids]
         t0 = time.perf_counter()
         try:
             pred = self._predict(strokes)
