@@ -206,6 +206,8 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
 
 
 def _eye_camera(system, openvr, eye, head_m, w, h, np, Camera):  # pragma: no cover - needs a headset
+    from buildingsketch.engine.input.openvr_input import hmd34_to_matrix
+
     eye_m = hmd34_to_matrix(system.getEyeToHeadTransform(eye))
     view = np.linalg.inv(head_m @ eye_m)
     proj = np.array([[system.getProjectionMatrix(eye, 0.01, 50.0).m[i][j] for j in range(4)] for i in range(4)])

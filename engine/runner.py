@@ -10,7 +10,7 @@ import numpy as np
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
-from buildingsketch.engine.recording import RecordingError, read_recording
+from buildingsketch.engine.recording import read_recording
 from buildingsketch.engine.world import Engine
 
 MAX_SKETCH_FILE = 64 << 20

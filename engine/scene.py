@@ -75,7 +75,6 @@ def save_scene(engine, path) -> None:
 def load_scene(path, registry=None, recognizer=None):
     """A new Engine holding the saved world."""
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.world import Engine
 
     path = os.fspath(path)
     try:

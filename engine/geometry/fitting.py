@@ -121,7 +121,6 @@ def rect_frame(rect) -> dict:
     r = pg.as2d(rect)
     ctr = r.mean(axis=0)
     e0 = r[1] - r[0]
-    e1 = r[2] - r[1]
     u = e0 / max(np.linalg.norm(e0), 1e-300)
     v = np.array([-u[1], u[0]])
     return {"center": ctr, "axis_u": u, "half_u": float(np.abs((r - ctr) @ u).max()),

@@ -175,35 +175,6 @@ def pole(poly) -> np.ndarray:
     return np.array([c.x, c.y])
 
 
-def rdp(points, eps: float) -> np.ndarray:
-    """Ramer-Douglas-Peucker simplification of an open polyline (any dimension)."""
-    p = np.asarray(points, dtype=np.float64)
-    if len(p) < 3:
-        return p.copy()
-    keep = np.zeros(len(p), dtype=bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, len(p) - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        seg = p[b] - p[a]
-        ls = np.linalg.norm(seg)
-        rel = p[a + 1:b] - p[a]
-        if ls < 1e-15:
-            dist = np.linalg.norm(rel, axis=1)
-        else:
-            proj = rel @ seg / ls
-            dist = np.sqrt(np.maximum((rel * rel).sum(1) - proj * proj, 0.0))
-        k = int(np.argmax(dist))
-        if dist[k] > eps:
-            m = a + 1 + k
-            keep[m] = True
-            stack.append((a, m))
-            stack.append((m, b))
-    return p[keep]
-
-
 def star_visible_from(poly, c) -> bool:
     """True when every edge of a CCW outline is seen from c with positive orientation (c is in
     the polygon's kernel, so triangles from c to each edge tile it without overlap)."""

@@ -15,6 +15,7 @@ import numpy as np
 from buildingsketch.engine.geometry import csg, facade, fitting, strokes as sk
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.geometry.fitting import FitError
+from buildingsketch.engine.geometry.rejections import rejecting
 from buildingsketch.engine.plugin_api import GenerateContext, Generated, Rejected
 
 MIN_SIZE = 0.005  # m: thinner outlines are rejected
@@ -117,14 +118,7 @@ def _fit(kind: str, ctx: GenerateContext, loop3: np.ndarray):
 
 
 def generate_mass(ctx: GenerateContext, kind: str) -> Generated:
-    try:
-        return _generate(ctx, kind)
-    except Rejected:
-        raise
-    except (FitError, csg.CSGError) as e:
-        raise Rejected(str(e)) from None
-    except Exception as e:  # safety net: a generator only ever raises Rejected
-        raise Rejected(f"{kind} generation failed: {type(e).__name__}: {e}") from None
+    return rejecting(kind, _generate, ctx, kind)
 
 
 def _generate(ctx: GenerateContext, kind: str) -> Generated:

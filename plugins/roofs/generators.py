@@ -15,6 +15,7 @@ import numpy as np
 from buildingsketch.engine.geometry import csg, fitting, roofs as rb, strokes as sk
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.geometry.fitting import FitError
+from buildingsketch.engine.geometry.rejections import rejecting
 from buildingsketch.engine.plugin_api import GenerateContext, Generated, Rejected
 
 # keep in step with plugins/roofs/__init__.py (fits_onto)
@@ -262,14 +263,7 @@ def _pitch(kind, spec):
 
 
 def generate_roof(ctx: GenerateContext, kind: str) -> Generated:
-    try:
-        return _generate(ctx, kind)
-    except Rejected:
-        raise
-    except (FitError, csg.CSGError) as e:
-        raise Rejected(str(e)) from None
-    except Exception as e:  # safety net: a generator only ever raises Rejected
-        raise Rejected(f"{kind} generation failed: {type(e).__name__}: {e}") from None
+    return rejecting(kind, _generate, ctx, kind)
 
 
 def _generate(ctx: GenerateContext, kind: str) -> Generated:

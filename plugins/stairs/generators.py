@@ -12,7 +12,7 @@ import numpy as np
 from buildingsketch.engine.geometry import csg, facade, strokes as sk
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.geometry import stairs as st
-from buildingsketch.engine.geometry.fitting import FitError
+from buildingsketch.engine.geometry.rejections import rejecting
 from buildingsketch.engine.plugin_api import GenerateContext, Generated, Rejected
 
 MAX_FLOORS = 60
@@ -38,14 +38,7 @@ def _nearest_mass(ctx, c, size):
 
 
 def stairs(ctx: GenerateContext) -> Generated:
-    try:
-        return _generate(ctx)
-    except Rejected:
-        raise
-    except (FitError, csg.CSGError) as e:
-        raise Rejected(str(e)) from None
-    except Exception as e:  # safety net: a generator only ever raises Rejected
-        raise Rejected(f"stairs generation failed: {type(e).__name__}: {e}") from None
+    return rejecting("stairs", _generate, ctx)
 
 
 def _generate(ctx: GenerateContext) -> Generated:
