@@ -70,3 +70,27 @@ def test_prototypes_cached_and_deterministic(plugin_registry):
     a = Recognizer(plugin_registry)
     b = Recognizer(plugin_registry)
     assert np.array_equal(a._W, b._W)
+
+
+def test_example_arch_plugin(monkeypatch):
+    """The example third-party plug-in in examples/ (if present) is recognizable as installed."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "examples" / "buildingsketch-arch"
+    if not (root / "bsarch").is_dir():
+        pytest.skip("examples/buildingsketch-arch not present")
+    monkeypatch.syspath_prepend(str(root))
+    bsarch = pytest.importorskip("bsarch")
+    arch = [BlockType(**{**t.__dict__, "provider": "bsarch", "version": getattr(bsarch, "__version__", "")})
+            for t in bsarch.block_types()]
+    reg = Registry(list(builtin_registry()) + arch)
+    rec = Recognizer(reg)
+    name = arch[0].name
+    assert rec.prototype_source[name] == "template"
+    rng = np.random.default_rng(2024)
+    t = reg[name]
+    preds = rec.predict_many([aug.augment(t.template(rng), rng, t.category, "test") for _ in range(40)])
+    assert np.mean([p.label == name for p in preds]) >= 0.95
+    dome = reg["dome"]  # the nearest built-in (a ∩ arc without legs) must stay itself
+    preds = rec.predict_many([aug.augment(dome.template(rng), rng, dome.category, "test") for _ in range(40)])
+    assert np.mean([p.label == "dome" for p in preds]) >= 0.95

@@ -75,96 +75,109 @@ def _resample(p: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
 
 
+_TURN_K = (1, 3)
+
+
 def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
-    recognise (no points, no extent, too many strokes)."""
+    recognise (no points, no extent, too many strokes). (Written for few numpy calls: this is
+    most of recognize()'s time.)"""
     strokes = [s for s in strokes if len(s) >= 1]
     n = len(strokes)
     if not n or n > MAX_STROKES:
         return None
-    sizes = np.array([len(s) for s in strokes])
-    allp = np.concatenate(strokes)
-    if float(np.ptp(allp, axis=0).max()) < 1e-4:
+    sizes = np.fromiter((len(s) for s in strokes), dtype=np.int64, count=n)
+    allp = np.concatenate(strokes) if n > 1 else strokes[0]
+    N = len(allp)
+    if float((allp.max(axis=0) - allp.min(axis=0)).max()) < 1e-4:
         return None
-    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    # light smoothing against jitter: 5-point moving average within each stroke
+    starts = np.zeros(n, dtype=np.int64)
+    np.cumsum(sizes[:-1], out=starts[1:])
     ends = starts + sizes - 1
     sid = np.repeat(np.arange(n), sizes)
-    ii = np.arange(len(allp))
+    # light smoothing against jitter: 5-point moving average within each stroke
+    ii = np.arange(N)
     lo = np.maximum(ii - 2, starts[sid])
     hi = np.minimum(ii + 2, ends[sid])
-    C = np.concatenate([np.zeros((1, 3)), np.cumsum(allp, axis=0)])
+    C = np.empty((N + 1, 3))
+    C[0] = 0.0
+    np.cumsum(allp, axis=0, out=C[1:])
     allp = (C[hi + 1] - C[lo]) / (hi - lo + 1)[:, None]
-    seg = np.sqrt((np.diff(allp, axis=0) ** 2).sum(axis=1))
+    d = allp[1:] - allp[:-1]
+    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
     seg[starts[1:] - 1] = 0.0  # no length across pen lifts
-    cs = np.concatenate([[0.0], np.cumsum(seg)])
-    lengths = cs[starts + sizes - 1] - cs[starts]
+    cs = np.empty(N)
+    cs[0] = 0.0
+    np.cumsum(seg, out=cs[1:])
+    lengths = cs[ends] - cs[starts]
     # order by mean height, top first (stable for ties)
     ysum = np.add.reduceat(allp[:, 1], starts)
     order = np.argsort(-(ysum / sizes), kind="stable")
     T = seq_len(n)
     base = 4
-    tot = lengths.sum()
     # points per stroke by length x curviness (path / chord, at most 4): a long straight
     # downward stroke needs few points, a small closed outline many
-    chord = np.sqrt(((allp[ends] - allp[starts]) ** 2).sum(axis=1))
+    dc = allp[ends] - allp[starts]
+    chord = np.sqrt(np.einsum("ij,ij->i", dc, dc))
     wgt = lengths * np.clip(lengths / np.maximum(chord, 1e-9), 1.0, 4.0)
-    share = wgt / wgt.sum() if wgt.sum() > 0 else np.full(n, 1.0 / n)
-    counts = base + np.floor(share * (T - base * n)).astype(int)
+    ws = wgt.sum()
+    share = wgt / ws if ws > 0 else np.full(n, 1.0 / n)
+    counts = base + np.floor(share * (T - base * n)).astype(np.int64)
     counts[np.argmax(share)] += T - counts.sum()
     # one global, strictly increasing arc-length axis: stroke k lives in [off_k, off_k + L_k]
-    gap = 1.0 + tot
-    off = cs[starts] * 0.0 + np.arange(n) * gap  # offsets per stroke
-    xp = cs - np.repeat(cs[starts], sizes) + np.repeat(off, sizes)
-    xp = xp + np.arange(len(xp)) * 1e-12  # repeated points: keep xp increasing
+    gap = 1.0 + lengths.sum()
+    off = np.arange(n) * gap
+    xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # tiny ramp: repeated points stay increasing
     oc = counts[order]
-    bnd = np.concatenate([[0], np.cumsum(oc)])
+    bnd = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(oc, out=bnd[1:])
     rep = np.repeat(order, oc)
-    local = np.arange(T) - np.repeat(bnd[:-1], oc)
+    local = np.arange(T) - bnd[:-1].repeat(oc)
     tq = off[rep] + lengths[rep] * (local / np.maximum(counts[rep] - 1, 1)) + starts[rep] * 1e-12
-    p = np.stack([np.interp(tq, xp, allp[:, j]) for j in range(3)], 1)
-    first = np.zeros(T)
-    last = np.zeros(T)
-    first[bnd[:-1]] = 1
-    last[bnd[1:] - 1] = 1
-    sidx = np.repeat(np.arange(n) / 4.0, oc)
-    p = p - p.mean(axis=0)
+    # linear interpolation of all three coordinates at once
+    j = np.clip(np.searchsorted(xp, tq, side="right") - 1, 0, N - 2) if N > 1 else np.zeros(T, np.int64)
+    if N > 1:
+        den = xp[j + 1] - xp[j]
+        w = np.clip((tq - xp[j]) / np.where(den > 0, den, 1.0), 0.0, 1.0)[:, None]
+        p = allp[j] * (1.0 - w) + allp[j + 1] * w
+    else:
+        p = np.repeat(allp, T, axis=0)
+    p -= p.mean(axis=0)
     # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
-    sxx = float(p[:, 0] @ p[:, 0])
-    szz = float(p[:, 2] @ p[:, 2])
-    sxz = float(p[:, 0] @ p[:, 2])
-    th = 0.5 * np.arctan2(2 * sxz, sxx - szz)
+    px, pz = p[:, 0], p[:, 2]
+    th = 0.5 * np.arctan2(2.0 * float(px @ pz), float(px @ px) - float(pz @ pz))
     c, si = np.cos(th), np.sin(th)
-    u = p[:, 0] * c + p[:, 2] * si
-    if float(np.sum(u ** 3)) < 0:
+    u = px * c + pz * si
+    if float(np.dot(u * u, u)) < 0:
         c, si = -c, -si
         u = -u
-    w = -p[:, 0] * si + p[:, 2] * c
-    p = np.stack([u, p[:, 1], w], 1)
-    r = np.sqrt((p ** 2).sum(axis=1)).max()
-    p = p / max(r, 1e-9)
+    feats = np.empty((T, CLS_FEATURES))
+    feats[:, 0] = u
+    feats[:, 1] = p[:, 1]
+    feats[:, 2] = pz * c - px * si
+    q = feats[:, :3]
+    r = np.sqrt(np.einsum("ij,ij->i", q, q).max())
+    q /= max(r, 1e-9)
     # unit tangents within each stroke (central differences, one-sided at the ends)
-    nxt = np.minimum(np.arange(T) + 1, T - 1)
-    prv = np.maximum(np.arange(T) - 1, 0)
-    nxt[bnd[1:] - 1] = bnd[1:] - 1
-    prv[bnd[:-1]] = bnd[:-1]
-    d = p[nxt] - p[prv]
-    nd = np.sqrt((d ** 2).sum(axis=1))[:, None]
-    tang = np.where(nd > 1e-9, d / np.maximum(nd, 1e-12), 0.0)
+    ar = np.arange(T)
+    lo_b = bnd[:-1].repeat(oc)
+    hi_b = (bnd[1:] - 1).repeat(oc)
+    nxt = np.minimum(ar + 1, hi_b)
+    prv = np.maximum(ar - 1, lo_b)
+    dd = q[nxt] - q[prv]
+    nd = np.sqrt(np.einsum("ij,ij->i", dd, dd))[:, None]
+    feats[:, 3:6] = np.where(nd > 1e-9, dd / np.maximum(nd, 1e-12), 0.0)
+    feats[:, 6:8] = 0.0
+    feats[bnd[:-1], 6] = 1.0
+    feats[bnd[1:] - 1, 7] = 1.0
+    feats[:, 8] = np.repeat(np.arange(n) / 4.0, oc)
     # turning at two scales: cosine between the chords to the neighbours 1 and 3 steps away
     # (within the stroke), 1 on a straight run, lower at a corner
-    turns = []
-    lo_b = np.repeat(bnd[:-1], oc)
-    hi_b = np.repeat(bnd[1:] - 1, oc)
-    ar = np.arange(T)
-    for k in (1, 3):
-        a = p[ar] - p[np.maximum(ar - k, lo_b)]
-        b = p[np.minimum(ar + k, hi_b)] - p[ar]
-        na = np.sqrt((a ** 2).sum(axis=1))
-        nb = np.sqrt((b ** 2).sum(axis=1))
-        good = (na > 1e-9) & (nb > 1e-9)
-        turns.append(np.where(good, (a * b).sum(axis=1) / np.maximum(na * nb, 1e-12), 1.0)[:, None])
-    feats = np.concatenate([p, tang, first[:, None], last[:, None], sidx[:, None]] + turns, axis=1)
+    for col, k in ((9, 1), (10, 3)):
+        a = q - q[np.maximum(ar - k, lo_b)]
+        b = q[np.minimum(ar + k, hi_b)] - q
+        nab = np.sqrt(np.einsum("ij,ij->i", a, a) * np.einsum("ij,ij->i", b, b))
+        feats[:, col] = np.where(nab > 1e-18, np.einsum("ij,ij->i", a, b) / np.maximum(nab, 1e-30), 1.0)
     return feats.astype(np.float32)
 
 

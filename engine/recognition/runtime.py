@@ -125,9 +125,9 @@ class Recognizer:
 
     def __init__(self, registry=None, threads: int = 1, models: Path | str | None = None):
         if registry is None:
-            from buildingsketch.engine.recognition.data import builtin_registry
+            from buildingsketch.engine.plugin_api import default_registry
 
-            registry = builtin_registry()
+            registry = default_registry()
         self.registry = registry
         self.threads = threads
         self.dir = Path(models) if models is not None else model_dir()
@@ -308,9 +308,9 @@ _CACHE_LOCK = threading.Lock()
 def get_recognizer(registry=None, threads: int = 1) -> Recognizer:
     """One Recognizer per (registry contents, threads), per process."""
     if registry is None:
-        from buildingsketch.engine.recognition.data import builtin_registry
+        from buildingsketch.engine.plugin_api import default_registry
 
-        registry = builtin_registry()
+        registry = default_registry()
     key = (id(registry), tuple(_type_key(t) for t in registry), threads)
     with _CACHE_LOCK:
         r = _CACHE.get(key)
