@@ -13,8 +13,11 @@ class Config:
     model_scale: float = 100.0  # real metres per workspace metre (1:100)
     seed: int = 0
     live_recognition_every: int = 9  # frames between `recognized` updates while drawing (10 Hz)
-    generation_worker: bool = True  # generate on a worker thread, applied one frame later
-    generation_latency_frames: int = 1  # fixed, so replays apply results on the same frame
+    generation_worker: bool = True  # generate on a worker thread while frames go on
+    # Results are applied exactly this many frames after Generate (100 ms at 90 Hz): live, the
+    # worker has that long before the frame loop would wait for it; a replay (which runs far
+    # faster than real time) waits instead, so blocks land on the same frame either way.
+    generation_latency_frames: int = 9
     min_stroke_points: int = 5
     min_stroke_length: float = 0.01  # metres
     pinch: dict[str, Any] = field(default_factory=dict)  # pinch detector overrides
