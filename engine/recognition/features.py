@@ -57,7 +57,9 @@ def as_strokes(strokes) -> list[np.ndarray]:
             continue
         if a.ndim != 2 or a.shape[1] != 3:
             raise ValueError(f"stroke {i} must have shape (N, 3), got {a.shape}")
-        a = a[np.isfinite(a).all(axis=1)]
+        fin = np.isfinite(a)
+        if not fin.all():
+            a = a[fin.all(axis=1)]
         total += len(a)
         if total > MAX_POINTS:
             raise ValueError(f"too many points (more than {MAX_POINTS})")
@@ -76,6 +78,40 @@ def _resample(p: np.ndarray, n: int) -> np.ndarray:
 
 
 _TURN_K = (1, 3)
+
+
+def _rows_norm2(a: np.ndarray) -> np.ndarray:
+    return a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1] + a[:, 2] * a[:, 2]
+
+
+_CACHE_IDX: dict[tuple, tuple] = {}
+
+
+def _index_arrays(oc: tuple) -> tuple:
+    """Index arrays that depend only on the points per stroke (cached: a single stroke always
+    has the same layout)."""
+    r = _CACHE_IDX.get(oc)
+    if r is not None:
+        return r
+    oca = np.asarray(oc, dtype=np.int64)
+    T = int(oca.sum())
+    bnd = np.zeros(len(oc) + 1, dtype=np.int64)
+    np.cumsum(oca, out=bnd[1:])
+    ar = np.arange(T)
+    lo_b = bnd[:-1].repeat(oca)
+    hi_b = (bnd[1:] - 1).repeat(oca)
+    local = (ar - lo_b).astype(np.float64)
+    frac = local / np.maximum(oca - 1, 1).repeat(oca)
+    nb = tuple((np.maximum(ar - k, lo_b), np.minimum(ar + k, hi_b)) for k in (1, 3))
+    const = np.zeros((T, 3))
+    const[bnd[:-1], 0] = 1.0
+    const[bnd[1:] - 1, 1] = 1.0
+    const[:, 2] = np.repeat(np.arange(len(oc)) / 4.0, oca)
+    r = (bnd, frac, nb, const)
+    if len(_CACHE_IDX) > 4096:
+        _CACHE_IDX.clear()
+    _CACHE_IDX[oc] = r
+    return r
 
 
 def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
@@ -103,52 +139,48 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     C[0] = 0.0
     np.cumsum(allp, axis=0, out=C[1:])
     allp = (C[hi + 1] - C[lo]) / (hi - lo + 1)[:, None]
-    d = allp[1:] - allp[:-1]
-    seg = np.sqrt(np.einsum("ij,ij->i", d, d))
+    seg = np.sqrt(_rows_norm2(allp[1:] - allp[:-1]))
     seg[starts[1:] - 1] = 0.0  # no length across pen lifts
     cs = np.empty(N)
     cs[0] = 0.0
     np.cumsum(seg, out=cs[1:])
     lengths = cs[ends] - cs[starts]
     # order by mean height, top first (stable for ties)
-    ysum = np.add.reduceat(allp[:, 1], starts)
-    order = np.argsort(-(ysum / sizes), kind="stable")
+    order = np.argsort(-(np.add.reduceat(allp[:, 1], starts) / sizes), kind="stable") if n > 1 else np.zeros(1, np.int64)
     T = seq_len(n)
     base = 4
     # points per stroke by length x curviness (path / chord, at most 4): a long straight
     # downward stroke needs few points, a small closed outline many
-    dc = allp[ends] - allp[starts]
-    chord = np.sqrt(np.einsum("ij,ij->i", dc, dc))
-    wgt = lengths * np.clip(lengths / np.maximum(chord, 1e-9), 1.0, 4.0)
-    ws = wgt.sum()
+    chord = np.sqrt(_rows_norm2(allp[ends] - allp[starts]))
+    wgt = lengths * np.minimum(np.maximum(lengths / np.maximum(chord, 1e-9), 1.0), 4.0)
+    ws = float(wgt.sum())
     share = wgt / ws if ws > 0 else np.full(n, 1.0 / n)
     counts = base + np.floor(share * (T - base * n)).astype(np.int64)
-    counts[np.argmax(share)] += T - counts.sum()
+    counts[np.argmax(share)] += T - int(counts.sum())
     # one global, strictly increasing arc-length axis: stroke k lives in [off_k, off_k + L_k]
-    gap = 1.0 + lengths.sum()
+    gap = 1.0 + float(lengths.sum())
     off = np.arange(n) * gap
     xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # tiny ramp: repeated points stay increasing
     oc = counts[order]
-    bnd = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(oc, out=bnd[1:])
+    bnd, frac, nb, const = _index_arrays(tuple(oc.tolist()))
     rep = np.repeat(order, oc)
-    local = np.arange(T) - bnd[:-1].repeat(oc)
-    tq = off[rep] + lengths[rep] * (local / np.maximum(counts[rep] - 1, 1)) + starts[rep] * 1e-12
+    tq = off[rep] + lengths[rep] * frac + starts[rep] * 1e-12
     # linear interpolation of all three coordinates at once
-    j = np.clip(np.searchsorted(xp, tq, side="right") - 1, 0, N - 2) if N > 1 else np.zeros(T, np.int64)
     if N > 1:
-        den = xp[j + 1] - xp[j]
-        w = np.clip((tq - xp[j]) / np.where(den > 0, den, 1.0), 0.0, 1.0)[:, None]
+        j = np.minimum(np.maximum(np.searchsorted(xp, tq, side="right") - 1, 0), N - 2)
+        x0 = xp[j]
+        den = xp[j + 1] - x0
+        w = np.minimum(np.maximum((tq - x0) / np.where(den > 0, den, 1.0), 0.0), 1.0)[:, None]
         p = allp[j] * (1.0 - w) + allp[j + 1] * w
     else:
         p = np.repeat(allp, T, axis=0)
-    p -= p.mean(axis=0)
+    p -= p.sum(axis=0) * (1.0 / T)
     # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
     px, pz = p[:, 0], p[:, 2]
     th = 0.5 * np.arctan2(2.0 * float(px @ pz), float(px @ px) - float(pz @ pz))
     c, si = np.cos(th), np.sin(th)
     u = px * c + pz * si
-    if float(np.dot(u * u, u)) < 0:
+    if float((u * u) @ u) < 0:
         c, si = -c, -si
         u = -u
     feats = np.empty((T, CLS_FEATURES))
@@ -156,28 +188,21 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     feats[:, 1] = p[:, 1]
     feats[:, 2] = pz * c - px * si
     q = feats[:, :3]
-    r = np.sqrt(np.einsum("ij,ij->i", q, q).max())
-    q /= max(r, 1e-9)
+    q *= 1.0 / max(float(np.sqrt(_rows_norm2(q).max())), 1e-9)
     # unit tangents within each stroke (central differences, one-sided at the ends)
-    ar = np.arange(T)
-    lo_b = bnd[:-1].repeat(oc)
-    hi_b = (bnd[1:] - 1).repeat(oc)
-    nxt = np.minimum(ar + 1, hi_b)
-    prv = np.maximum(ar - 1, lo_b)
+    prv, nxt = nb[0]
     dd = q[nxt] - q[prv]
-    nd = np.sqrt(np.einsum("ij,ij->i", dd, dd))[:, None]
+    nd = np.sqrt(_rows_norm2(dd))[:, None]
     feats[:, 3:6] = np.where(nd > 1e-9, dd / np.maximum(nd, 1e-12), 0.0)
-    feats[:, 6:8] = 0.0
-    feats[bnd[:-1], 6] = 1.0
-    feats[bnd[1:] - 1, 7] = 1.0
-    feats[:, 8] = np.repeat(np.arange(n) / 4.0, oc)
+    feats[:, 6:9] = const
     # turning at two scales: cosine between the chords to the neighbours 1 and 3 steps away
     # (within the stroke), 1 on a straight run, lower at a corner
-    for col, k in ((9, 1), (10, 3)):
-        a = q - q[np.maximum(ar - k, lo_b)]
-        b = q[np.minimum(ar + k, hi_b)] - q
-        nab = np.sqrt(np.einsum("ij,ij->i", a, a) * np.einsum("ij,ij->i", b, b))
-        feats[:, col] = np.where(nab > 1e-18, np.einsum("ij,ij->i", a, b) / np.maximum(nab, 1e-30), 1.0)
+    for col, (im, ip) in ((9, nb[0]), (10, nb[1])):
+        a = q - q[im]
+        b = q[ip] - q
+        nab = np.sqrt(_rows_norm2(a) * _rows_norm2(b))
+        dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+        feats[:, col] = np.where(nab > 1e-18, dot / np.maximum(nab, 1e-30), 1.0)
     return feats.astype(np.float32)
 
 

@@ -214,16 +214,16 @@ class Recognizer:
         self._W = np.stack(rows).astype(np.float32) if rows else np.zeros((0, int(self._meta["dim"])), np.float32)
         self._valid = np.isfinite(self._W).all(axis=1)
         self._W[~self._valid] = 0.0
+        self._WT = np.ascontiguousarray((self.scale * self._W).T)  # scaled, for one matmul
+        self._mask = np.where(self._valid, 0.0, -np.inf).astype(np.float32)[None]
 
     def _empty(self) -> Prediction:
         return Prediction(None, 0.0, {n: 0.0 for n in self.names})
 
     def probabilities(self, emb: np.ndarray) -> np.ndarray:
         """(K, n_types + 1) softmax over registered types plus the background class."""
-        logits = self.scale * (emb @ self._W.T)
-        logits[:, ~self._valid] = -np.inf
-        logits -= logits.max(axis=1, keepdims=True)
-        p = np.exp(logits)
+        logits = emb @ self._WT + self._mask
+        p = np.exp(logits - logits.max(axis=1, keepdims=True))
         return p / p.sum(axis=1, keepdims=True)
 
     # ------------------------------------------------------------------ API
@@ -234,13 +234,14 @@ class Recognizer:
         f = F.classifier_features(st)
         if f is None or not self.names:
             return self._empty()
-        p = self.probabilities(self.embed([f]))[0]
-        return self._decide(p)
+        e = self._sess.run(None, {self._in: f[None]})[0]
+        return self._decide(self.probabilities(e)[0])
 
     def _decide(self, p: np.ndarray) -> Prediction:
-        scores = {n: float(p[i]) for i, n in enumerate(self.names)}
+        pl = p.tolist()
+        scores = dict(zip(self.names, pl))
         k = int(np.argmax(p[:-1]))
-        conf = float(p[k])
+        conf = pl[k]
         label = self.names[k] if conf >= self.threshold else None
         return Prediction(label, min(max(conf, 0.0), 1.0), scores)
 
