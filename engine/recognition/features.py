@@ -3,8 +3,9 @@
 Classifier input (BuildingSketch §4.1): the strokes are concatenated into one sequence of points
 (x, y, z, s) with s the stroke index, normalised to zero mean and the unit sphere, keeping the up
 axis. To make it cheap and independent of the tracker's sampling, each stroke is first resampled
-by arc length after a 5-point moving average (the whole drawing gets `seq_len(n_strokes)` = 60 + 12
-per stroke points, at most 120, at least 4 per stroke, shared by length x curviness). Two
+by arc length after a 5-point moving average (the whole drawing gets `seq_len(n_strokes, seq)` =
+min(max, base + per_stroke x strokes) points, the layout stored with the model in
+recognizer.json; at least 4 per stroke, shared by length x curviness). Two
 canonicalisations remove nuisance variation before the network sees it:
   * strokes are ordered by mean height, top first (BuildingSketch §4.3: "the top stroke can be
     located according to their Y-positions"), so drawing order does not matter;
@@ -30,8 +31,12 @@ SEG_FEATURES = 5 + 3 * len(SEG_SCALES)
 SEG_MAX_POINTS = 500
 
 
-def seq_len(n_strokes: int) -> int:
-    return int(min(120, 60 + 12 * n_strokes))
+SEQ_DEFAULT = (60, 12, 120)  # sequence length = min(max, base + per_stroke * strokes)
+
+
+def seq_len(n_strokes: int, seq=None) -> int:
+    base, per, top = seq if seq is not None else SEQ_DEFAULT
+    return int(min(top, base + per * n_strokes))
 
 
 def as_strokes(strokes) -> list[np.ndarray]:
@@ -114,7 +119,7 @@ def _index_arrays(oc: tuple) -> tuple:
     return r
 
 
-def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
+def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
     recognise (no points, no extent, too many strokes). (Written for few numpy calls: this is
     most of recognize()'s time.)"""
@@ -147,7 +152,7 @@ def classifier_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     lengths = cs[ends] - cs[starts]
     # order by mean height, top first (stable for ties)
     order = np.argsort(-(np.add.reduceat(allp[:, 1], starts) / sizes), kind="stable") if n > 1 else np.zeros(1, np.int64)
-    T = seq_len(n)
+    T = seq_len(n, seq)
     base = 4
     # points per stroke by length x curviness (path / chord, at most 4): a long straight
     # downward stroke needs few points, a small closed outline many

@@ -143,6 +143,7 @@ class Recognizer:
         self._sess = _session(rec, threads)
         self._in = self._sess.get_inputs()[0].name
         self.scale = float(self._meta["scale"])
+        self.seq = tuple(int(v) for v in self._meta.get("seq", F.SEQ_DEFAULT))
         self.threshold = float(self._meta.get("threshold", 0.5))
         self._trained = {n: np.asarray(w, dtype=np.float32) for n, w in
                          zip(self._meta["classes"], self._meta["weights"])}
@@ -154,7 +155,7 @@ class Recognizer:
 
     # ------------------------------------------------------------------ internals
     def _warm_up(self):
-        for T in (64, 96):
+        for T in (F.seq_len(1, self.seq), F.seq_len(5, self.seq)):
             self._sess.run(None, {self._in: np.zeros((1, T, F.CLS_FEATURES), np.float32)})
         if self._seg is not None:
             for n in (100, 500):
@@ -184,7 +185,7 @@ class Recognizer:
         try:
             for _ in range(PROTOTYPE_SAMPLES):
                 s = augment.augment(t.template(rng), rng, t.category, "train")
-                f = F.classifier_features(F.as_strokes(s))
+                f = F.classifier_features(F.as_strokes(s), self.seq)
                 if f is not None:
                     feats.append(f)
         except Exception as e:  # a third party's template that raises: isolate it
@@ -231,7 +232,7 @@ class Recognizer:
         """The block type `strokes` (a list of (N, 3) arrays) means; label None if unsure.
         Raises ValueError only for input of the wrong structure (not a list of (N, 3))."""
         st = F.as_strokes(strokes)
-        f = F.classifier_features(st)
+        f = F.classifier_features(st, self.seq)
         if f is None or not self.names:
             return self._empty()
         e = self._sess.run(None, {self._in: f[None]})[0]
@@ -249,7 +250,7 @@ class Recognizer:
         feats, idx = [], []
         out: list[Prediction | None] = [None] * len(samples)
         for i, s in enumerate(samples):
-            f = F.classifier_features(F.as_strokes(s))
+            f = F.classifier_features(F.as_strokes(s), self.seq)
             if f is None:
                 out[i] = self._empty()
             else:

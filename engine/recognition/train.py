@@ -9,7 +9,7 @@
    fixed random shape plus per-sample variation). The auxiliary families
    are never predicted: they teach the embedding to separate shapes in general, so that a
    third-party type's prototype lands in its own place (see docs/recognition.md).
-2. The classifier: LSTM(9 -> 64) over the resampled sequence, [last output, mean output] ->
+2. The classifier: LSTM(11 -> 48) over the resampled sequence, [last output, mean output] ->
    FC 64 -> leaky ReLU -> FC 32 -> L2 normalisation = the embedding; a cosine head (CosFace,
    scale 16, margin 0.15), cross entropy, Adam (BuildingSketch §4.1, 5.1).
 3. The segmenter: PointNet (per-point input layer 26-48, three dilated 1-D convolutions along
@@ -37,7 +37,8 @@ from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition.runtime import NONE_CLASS, clean_runs, model_dir
 
 DIM = 32
-HIDDEN = 64
+HIDDEN = 48
+SEQ = (52, 10, 102)  # classifier sequence layout, stored in recognizer.json
 SCALE = 16.0
 MARGIN = 0.15
 SEG_C = 48
@@ -134,7 +135,7 @@ def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: in
                 s = aug.augment(aug.negative(rng, sample_fn, len(types)), rng, "other", level)
             else:
                 s = aug.augment(fams[c - len(types) - 1](rng), rng, "other", level)
-            f = F.classifier_features(F.as_strokes(s))
+            f = F.classifier_features(F.as_strokes(s), SEQ)
             if f is not None:
                 X.append(f)
                 Y.append(c)
@@ -614,7 +615,7 @@ def run(args) -> int:
         seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
     diffs = export_models(emb, seg, out, log) if part != "eval" else {}
     if emb is not None:
-        meta = {"format": 1, "features": F.CLS_FEATURES, "dim": DIM, "scale": SCALE, "margin": MARGIN,
+        meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "dim": DIM, "scale": SCALE, "margin": MARGIN,
                 "hidden": HIDDEN, "classes": cls_names[:len(reg) + 1],
                 "weights": np.round(W[:len(reg) + 1], 6).tolist(),
                 "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
