@@ -116,4 +116,9 @@ def run_entries(eng: Engine, entries: list[dict]) -> None:
         eng.step(InputFrame(t=t, appearance=entry.get("appearance")))
         t += dt
         eng.step(InputFrame(t=t, press="generate"))
+        # let the block land (generation_latency_frames later) before the next entry is drawn,
+        # so it can rest on this one
+        while eng.session.in_flight or eng.session.generate_requests:
+            t += dt
+            eng.step(InputFrame(t=t))
     eng.finish()

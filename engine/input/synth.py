@@ -16,8 +16,10 @@ from buildingsketch.engine.input.frames import Hand, InputFrame
 class SessionScript:
     """Builds a frame list: `draw(points)`, `press(name)`, `idle(n)`, then `.frames`."""
 
-    def __init__(self, hz: float = 90.0, side: str = "right", pinch_gap: float = 0.01, open_gap: float = 0.07):
+    def __init__(self, hz: float = 90.0, side: str = "right", pinch_gap: float = 0.01, open_gap: float = 0.07,
+                 settle: int = 12):
         self.dt = 1.0 / hz
+        self.settle = settle
         self.t = 0.0
         self.side = side
         self.pinch_gap = pinch_gap
@@ -61,5 +63,5 @@ class SessionScript:
             self.draw(s)
             self.idle(3)
         self.press("generate")
-        self.idle(3)
+        self.idle(self.settle)  # the block lands generation_latency_frames after the press
         return self
