@@ -59,7 +59,6 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
     from buildingsketch.engine.input.desktop import DesktopInput
     from buildingsketch.engine.input.projection import Camera
     from buildingsketch.engine.offscreen import Renderer
-    from buildingsketch.engine.world import Engine
 
     glfw, win = _glfw_window("buildingsketch")
     mouse: list[dict] = []
@@ -85,7 +84,7 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
     ctx = moderngl.create_context()
     fb_w, fb_h = glfw.get_framebuffer_size(win)
     camera = Camera.looking_at((0.55, 0.65, 0.9), (0.0, 0.15, 0.0), width=WINDOW[0], height=WINDOW[1])
-    eng = Engine()
+    eng = _open_engine(args)
     renderer = Renderer((fb_w, fb_h), samples=4, ctx=ctx)
     renderer.camera, renderer.default_view = camera, "camera"
     eng.renderer = renderer
@@ -127,12 +126,27 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
         if eng.recorder is not None:
             eng.stop_recording()
         eng.finish()
+        if getattr(args, "save", None):
+            from buildingsketch.engine.scene import save_scene
+
+            save_scene(eng, args.save)
         result = eng
         renderer.release()
         glfw.destroy_window(win)
         glfw.terminate()
     args.engine = result  # for tests: the engine after the session (closed by the caller)
     return 0
+
+
+def _open_engine(args):
+    from buildingsketch.engine import world
+
+    path = getattr(args, "open", None)
+    if not path:
+        return world.Engine()
+    from buildingsketch.engine.scene import load_scene
+
+    return load_scene(path)
 
 
 def run_vr(args) -> int:
@@ -156,7 +170,6 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
     from buildingsketch.engine.input.projection import Camera
     from buildingsketch.engine.input.vr import VRInput
     from buildingsketch.engine.offscreen import Renderer
-    from buildingsketch.engine.world import Engine
 
     glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context
     ctx = moderngl.create_context()
@@ -169,7 +182,7 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
     # one texture per eye: the renderer draws each eye in turn and the result is copied out
     eye_fbos = {eye: ctx.framebuffer(color_attachments=[ctx.texture((w, h), 4)])
                 for eye in (openvr.Eye_Left, openvr.Eye_Right)}
-    eng = Engine()
+    eng = _open_engine(args)
     eng.renderer = renderer
     if getattr(args, "record", None):
         eng.start_recording(args.record)
@@ -200,6 +213,10 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
         if eng.recorder is not None:
             eng.stop_recording()
         vr_in.stop()
+        if getattr(args, "save", None):
+            from buildingsketch.engine.scene import save_scene
+
+            save_scene(eng, args.save)
         eng.close()
         glfw.terminate()
     return 0

@@ -34,9 +34,12 @@ def write_outputs(engine, out: str, render: bool) -> list[str]:
     Returns the list of things that could not be produced (never faked)."""
     from buildingsketch.engine.report import build_report, write_report
 
+    from buildingsketch.engine.scene import save_scene
+
     os.makedirs(out, exist_ok=True)
     missing = []
     report = build_report(engine)
+    save_scene(engine, os.path.join(out, "scene.bsscene"))  # the whole world, to reopen later
     try:
         from buildingsketch.engine import export
     except ImportError:
@@ -191,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     for name, helptext in (("desktop", "interactive desktop app (mouse)"), ("vr", "VR app (OpenVR + Leap Motion)")):
         p = sub.add_parser(name, help=helptext)
         p.add_argument("--record", help="record the session to this .bsrec file")
+        p.add_argument("--open", help="start from a saved scene (.bsscene, e.g. from replay --out)")
+        p.add_argument("--save", help="save the scene here when the app closes (.bsscene)")
         p.set_defaults(fn=cmd_app)
     return ap
 

@@ -65,7 +65,7 @@ def script(n):
         return [], ["return"]
     return [], []
 
-args = types.SimpleNamespace(record=sys.argv[2])
+args = types.SimpleNamespace(record=sys.argv[2], save=sys.argv[3], open=None)
 rc = apps.run_desktop(args, max_frames=12 + len(path), script=script)
 eng = args.engine
 out = [{"type": p.block_type, "size": np.ptp(p.footprint, axis=0).tolist(), "top": p.top_y} for _, p in eng.blocks()]
@@ -80,7 +80,8 @@ def test_desktop_app_draws_with_the_mouse(display, tmp_path):
     import sys
 
     rec = tmp_path / "desk.bsrec"
-    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec)],
+    scene = tmp_path / "desk.bsscene"
+    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(scene)],
                        capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
     assert r.returncode == 0, r.stderr[-2000:]
     doc = json.loads(r.stdout.strip().splitlines()[-1])
@@ -91,6 +92,17 @@ def test_desktop_app_draws_with_the_mouse(display, tmp_path):
     from buildingsketch.engine.recording import read_recording
 
     assert len(read_recording(rec).frames) == doc["frames"]
+    # and saved on close: the scene reopens with the block
+    from buildingsketch.engine.scene import load_scene
+    from conftest import toy_generate, toy_template
+    from buildingsketch.engine.plugin_api import BlockType, Registry
+
+    reg = Registry([BlockType("toybox", "mass", toy_template, toy_generate, provider="tests", version="1")])
+    eng = load_scene(scene, registry=reg)
+    try:
+        assert [p.block_type for _, p in eng.blocks()] == ["toybox"]
+    finally:
+        eng.close()
 
 
 def test_desktop_without_display_says_so(monkeypatch):
