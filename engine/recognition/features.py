@@ -107,12 +107,14 @@ def _index_arrays(oc: tuple) -> tuple:
     hi_b = (bnd[1:] - 1).repeat(oca)
     local = (ar - lo_b).astype(np.float64)
     frac = local / np.maximum(oca - 1, 1).repeat(oca)
-    nb = tuple((np.maximum(ar - k, lo_b), np.minimum(ar + k, hi_b)) for k in (1, 3))
+    # neighbours 1 and 3 steps back / ahead within the stroke, both scales stacked (2T,)
+    im = np.concatenate([np.maximum(ar - k, lo_b) for k in (1, 3)])
+    ip = np.concatenate([np.minimum(ar + k, hi_b) for k in (1, 3)])
     const = np.zeros((T, 3))
     const[bnd[:-1], 0] = 1.0
     const[bnd[1:] - 1, 1] = 1.0
     const[:, 2] = np.repeat(np.arange(len(oc)) / 4.0, oca)
-    r = (bnd, frac, nb, const)
+    r = (bnd, frac, (im, ip), const)
     if len(_CACHE_IDX) > 4096:
         _CACHE_IDX.clear()
     _CACHE_IDX[oc] = r
@@ -170,15 +172,9 @@ def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | Non
     bnd, frac, nb, const = _index_arrays(tuple(oc.tolist()))
     rep = np.repeat(order, oc)
     tq = off[rep] + lengths[rep] * frac + starts[rep] * 1e-12
-    # linear interpolation of all three coordinates at once
-    if N > 1:
-        j = np.minimum(np.maximum(np.searchsorted(xp, tq, side="right") - 1, 0), N - 2)
-        x0 = xp[j]
-        den = xp[j + 1] - x0
-        w = np.minimum(np.maximum((tq - x0) / np.where(den > 0, den, 1.0), 0.0), 1.0)[:, None]
-        p = allp[j] * (1.0 - w) + allp[j + 1] * w
-    else:
-        p = np.repeat(allp, T, axis=0)
+    p = np.empty((T, 3))
+    for k in range(3):
+        p[:, k] = np.interp(tq, xp, allp[:, k])
     p -= p.sum(axis=0) * (1.0 / T)
     # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
     px, pz = p[:, 0], p[:, 2]
@@ -194,20 +190,21 @@ def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | Non
     feats[:, 2] = pz * c - px * si
     q = feats[:, :3]
     q *= 1.0 / max(float(np.sqrt(_rows_norm2(q).max())), 1e-9)
+    # turning at two scales: cosine between the chords to the neighbours 1 and 3 steps away
+    # (within the stroke), 1 on a straight run, lower at a corner; both scales at once
+    im, ip = nb
+    q2 = np.concatenate([q, q])
+    a = q2 - q[im]
+    b = q[ip] - q2
+    nab = np.sqrt(np.einsum("ij,ij->i", a, a) * np.einsum("ij,ij->i", b, b))
+    turn = np.where(nab > 1e-18, np.einsum("ij,ij->i", a, b) / np.maximum(nab, 1e-30), 1.0)
+    feats[:, 9] = turn[:T]
+    feats[:, 10] = turn[T:]
     # unit tangents within each stroke (central differences, one-sided at the ends)
-    prv, nxt = nb[0]
-    dd = q[nxt] - q[prv]
-    nd = np.sqrt(_rows_norm2(dd))[:, None]
+    dd = a[:T] + b[:T]
+    nd = np.sqrt(np.einsum("ij,ij->i", dd, dd))[:, None]
     feats[:, 3:6] = np.where(nd > 1e-9, dd / np.maximum(nd, 1e-12), 0.0)
     feats[:, 6:9] = const
-    # turning at two scales: cosine between the chords to the neighbours 1 and 3 steps away
-    # (within the stroke), 1 on a straight run, lower at a corner
-    for col, (im, ip) in ((9, nb[0]), (10, nb[1])):
-        a = q - q[im]
-        b = q[ip] - q
-        nab = np.sqrt(_rows_norm2(a) * _rows_norm2(b))
-        dot = a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
-        feats[:, col] = np.where(nab > 1e-18, dot / np.maximum(nab, 1e-30), 1.0)
     return feats.astype(np.float32)
 
 
