@@ -115,7 +115,7 @@ def replay_speed(quick: bool) -> tuple[float, float]:
 
 def live_generate_stall(quick: bool) -> tuple[float, float]:
     """Frames paced at 90 Hz of wall-clock time, as in a live session, around Generate presses of
-    a windowed cuboid and a cylinder: the slowest frame (ms) and the frame budget (11.1 ms)."""
+    windowed masses: the slowest frame (ms), how many frames overran 11.1 ms, of how many."""
     from buildingsketch.engine.config import Config
     from buildingsketch.engine.input.synth import SessionScript
     from buildingsketch.engine.world import Engine
@@ -126,17 +126,17 @@ def live_generate_stall(quick: bool) -> tuple[float, float]:
         sc.idle(20)
     eng = Engine(Config())
     eng.recognizer
-    worst = 0.0
+    times = []
     t_next = time.perf_counter()
     for f in sc.frames:
         t0 = time.perf_counter()
         eng.step(f)
-        worst = max(worst, (time.perf_counter() - t0) * 1000.0)
+        times.append((time.perf_counter() - t0) * 1000.0)
         t_next += 1.0 / 90.0
         time.sleep(max(0.0, t_next - time.perf_counter()))
     n = len(eng.blocks())
     eng.close()
-    return worst, n
+    return max(times), sum(t > 1000.0 / 90.0 for t in times), len(times), n
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -158,8 +158,9 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_row(f"idle frame, {n} blocks, p99", p99, "ms"))
         if n:
             rows.append(_row(f"idle frame, {n} blocks / empty (p50)", p50 / base, "x", "<= 1.2" if n == 1000 else ""))
-    worst, n = live_generate_stall(quick)
-    rows.append(_row(f"live at 90 Hz with {n} Generate presses: slowest frame", worst, "ms", "<= 11.1 (one frame)"))
+    worst, over, total, n = live_generate_stall(quick)
+    rows.append(_row(f"live at 90 Hz, {n} Generate presses: slowest frame", worst, "ms", "info"))
+    rows.append(_row(f"live at 90 Hz, {n} Generate presses: frames over 11.1 ms (of {total})", over, "frames", "0"))
     fps, rt = replay_speed(quick)
     rows.append(_row("replay speed, drawing session, no Generate", fps, "frames/s"))
     rows.append(_row("replay speed vs real time at 90 Hz", rt, "x", ">= 50"))
