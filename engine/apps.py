@@ -123,13 +123,7 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
             if max_frames is not None and n >= max_frames:
                 break
     finally:
-        if eng.recorder is not None:
-            eng.stop_recording()
-        eng.finish()
-        if getattr(args, "save", None):
-            from buildingsketch.engine.scene import save_scene
-
-            save_scene(eng, args.save)
+        _end_session(eng, args)
         result = eng
         renderer.release()
         glfw.destroy_window(win)
@@ -147,6 +141,17 @@ def _open_engine(args):
     from buildingsketch.engine.scene import load_scene
 
     return load_scene(path)
+
+
+def _end_session(eng, args) -> None:
+    """Close the recording (footer digest), land what is in flight, save the scene if asked."""
+    if eng.recorder is not None:
+        eng.stop_recording()
+    eng.finish()
+    if getattr(args, "save", None):
+        from buildingsketch.engine.scene import save_scene
+
+        save_scene(eng, args.save)
 
 
 def run_vr(args) -> int:
@@ -210,13 +215,8 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
                 compositor.submit(eye, tex)
             glfw.poll_events()
     finally:
-        if eng.recorder is not None:
-            eng.stop_recording()
         vr_in.stop()
-        if getattr(args, "save", None):
-            from buildingsketch.engine.scene import save_scene
-
-            save_scene(eng, args.save)
+        _end_session(eng, args)
         eng.close()
         glfw.terminate()
     return 0

@@ -1,4 +1,5 @@
-"""Atomic file writes: write a sibling temp file, fsync, rename over the target."""
+"""File helpers: atomic writes (a sibling temp file, fsync, rename over the target) and the
+size check every reader of untrusted files does first."""
 from __future__ import annotations
 
 import os
@@ -25,3 +26,15 @@ def write_atomic(path, data: bytes) -> None:
         except OSError:
             pass
         raise
+
+
+def checked_size(path: str, limit: int, what: str, error: type[Exception]) -> int:
+    """The file's size, or `error` with a one-line reason (unreadable, or over `limit`)."""
+    try:
+        size = os.path.getsize(path)
+    except OSError as e:
+        raise error(f"{path}: cannot read ({e.strerror})") from None
+    if size > limit:
+        shown = f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit} byte"
+        raise error(f"{path}: {size} bytes is over the {shown} limit for {what}")
+    return size

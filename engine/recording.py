@@ -18,6 +18,7 @@ from typing import Any, Iterator
 
 import msgpack
 
+from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
 FORMAT = "buildingsketch-recording"
@@ -105,12 +106,7 @@ def _objects(path: str, warnings: list[str]) -> Iterator[Any]:
 
 def read_recording(path, max_bytes: int = 2 << 30) -> Recording:
     path = os.fspath(path)
-    try:
-        size = os.path.getsize(path)
-    except OSError as e:
-        raise RecordingError(f"{path}: cannot read ({e.strerror})") from None
-    if size > max_bytes:
-        raise RecordingError(f"{path}: {size} bytes is over the {max_bytes} byte limit")
+    checked_size(path, max_bytes, "recordings", RecordingError)
     warnings: list[str] = []
     objs = _objects(path, warnings)
     first = next(objs, None)

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
@@ -57,9 +58,8 @@ def replay(path, config: Config | None = None, registry=None, recognizer=None) -
 
 
 def _parse_sketch(path: str) -> list[dict]:
+    checked_size(path, MAX_SKETCH_FILE, "sketch files", InputFileError)
     try:
-        if os.path.getsize(path) > MAX_SKETCH_FILE:
-            raise InputFileError(f"{path}: file is over the {MAX_SKETCH_FILE >> 20} MiB limit")
         with open(path, "rb") as f:
             doc = json.loads(f.read())
     except OSError as e:

@@ -14,7 +14,7 @@ import msgpack
 import numpy as np
 
 from buildingsketch.components import Appearance, Hierarchy, Primitive, Rejection, Stroke, Transform
-from buildingsketch.engine.atomic import write_atomic
+from buildingsketch.engine.atomic import checked_size, write_atomic
 from buildingsketch.engine.mesh import Mesh
 
 FORMAT = "buildingsketch-scene"
@@ -77,10 +77,8 @@ def load_scene(path, registry=None, recognizer=None):
     from buildingsketch.engine.config import Config
 
     path = os.fspath(path)
+    checked_size(path, MAX_SCENE, "scene files", SceneError)
     try:
-        size = os.path.getsize(path)
-        if size > MAX_SCENE:
-            raise SceneError(f"{path}: {size} bytes is over the scene size limit")
         with open(path, "rb") as f:
             doc = msgpack.unpackb(f.read(), raw=False, strict_map_key=True, max_ext_len=0)
     except OSError as e:

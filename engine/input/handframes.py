@@ -9,6 +9,7 @@ import json
 import os
 from typing import Iterator
 
+from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
 MAX_FILE = 64 << 20
@@ -21,12 +22,7 @@ class InputFileError(ValueError):
 
 def read_handframes(path) -> Iterator[InputFrame]:
     path = os.fspath(path)
-    try:
-        size = os.path.getsize(path)
-    except OSError as e:
-        raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
-    if size > MAX_FILE:
-        raise InputFileError(f"{path}: {size} bytes is over the {MAX_FILE >> 20} MiB limit for hand-frame files")
+    checked_size(path, MAX_FILE, "hand-frame files", InputFileError)
     last_t = None
     with open(path, "rb") as f:
         for n, line in enumerate(f, 1):
