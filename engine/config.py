@@ -22,6 +22,9 @@ class Config:
     min_stroke_length: float = 0.01  # metres
     pinch: dict[str, Any] = field(default_factory=dict)  # pinch detector overrides
     pipeline: dict[str, Any] = field(default_factory=dict)  # stroke pipeline overrides
+    # A system that raises is reported (Engine.errors, a message) and the frame goes on with the
+    # next system; strict mode re-raises instead (for debugging and the engine's own tests).
+    strict: bool = False
     recognition_threshold: float | None = None  # None: the calibrated one shipped with the model
 
     def to_dict(self) -> dict[str, Any]:

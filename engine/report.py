@@ -54,6 +54,7 @@ def build_report(engine) -> dict:
         "frames": s.frame_index + 1,
         "messages": list(s.messages),
         "plugin_errors": [str(e) for e in engine.registry.errors],
+        "system_errors": list(engine.errors),
     }
 
 

@@ -64,6 +64,7 @@ class Engine:
         self.recorder = None  # a RecordingWriter while recording
         self.rng = np.random.default_rng(self.config.seed)
         self.closed = False
+        self.errors: list[str] = []  # systems that raised, one line each (newest last)
         from buildingsketch.engine.commands import CommandStack
 
         self.commands = CommandStack(self)
@@ -134,7 +135,19 @@ class Engine:
         if self.recorder is not None:
             self.recorder.write_frame(frame)
         with self.active():
-            esper.process(dt)
+            # esper.process(), but one failing system does not take the frame loop down
+            esper.clear_dead_entities()
+            for system in self.systems:
+                try:
+                    system.process(dt)
+                except Exception as e:
+                    if self.config.strict:
+                        raise
+                    msg = f"frame {s.frame_index}: system {system.name} failed: {type(e).__name__}: {e}"
+                    log.exception(msg)
+                    self.errors.append(msg)
+                    del self.errors[:-100]
+                    s.say(msg)
 
     def run(self, frames: Iterable[InputFrame]) -> None:
         for f in frames:

@@ -96,7 +96,7 @@ def make_engine(toy_registry):
     def make(**cfg):
         from buildingsketch.engine.world import Engine
 
-        e = Engine(Config(**cfg), registry=toy_registry, recognizer=ToyRecognizer())
+        e = Engine(Config(**{"strict": True, **cfg}), registry=toy_registry, recognizer=ToyRecognizer())
         engines.append(e)
         return e
 

@@ -225,3 +225,20 @@ def test_session_ending_mid_pinch_keeps_the_stroke(make_engine):
     eng.run(sc.frames)
     assert eng.session.active_stroke is None
     assert len(eng.session.pending_strokes) == 1
+
+
+def test_a_failing_system_is_reported_and_the_frame_loop_goes_on(make_engine):
+    eng = make_engine(strict=False)
+    widgets = eng.systems[[s.name for s in eng.systems].index("widgets")]
+
+    def broken(dt):
+        raise RuntimeError("widget bug")
+
+    widgets.process = broken
+    eng.run(SessionScript().generate([square()]).frames)
+    assert len(eng.blocks()) == 1  # the systems after it (render) and the next frames still ran
+    assert eng.errors and "system widgets failed: RuntimeError: widget bug" in eng.errors[0]
+    strict = make_engine()
+    strict.systems[[s.name for s in strict.systems].index("widgets")].process = broken
+    with pytest.raises(RuntimeError):
+        strict.run(SessionScript().idle(2).frames)
