@@ -6,11 +6,11 @@ import json
 import msgpack
 import numpy as np
 import pytest
-import trimesh
 
-from buildingsketch.engine.geometry import csg, synth
+from meshchecks import assert_valid_generated
+
+from buildingsketch.engine.geometry import synth
 from buildingsketch.engine.geometry import polygon as pg
-from buildingsketch.engine.mesh import MATERIALS
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Rejected
 from buildingsketch.plugins.masses import generators as G
 
@@ -23,16 +23,9 @@ def rect(cx, cz, L, W, yaw=0.4):
 
 
 def check(g):
-    m = g.mesh
-    assert csg.mesh_problem(m) is None and m.is_watertight()
-    tm = trimesh.Trimesh(m.vertices.astype(np.float64), m.faces, process=False)
-    assert tm.is_watertight and tm.is_winding_consistent and tm.volume > 0
-    assert len(m.materials) == len(m.faces) and int(m.materials.max()) < len(MATERIALS)
-    json.dumps(g.params)
-    msgpack.packb(g.params)
-    assert g.footprint.shape[1] == 2 and pg.area_from_above(g.footprint) > 0
-    assert g.top_y > g.base_y
-    bb = m.bbox()
+    assert_valid_generated(g)
+    assert g.footprint.shape[1] == 2
+    bb = g.mesh.bbox()
     assert bb[0, 1] == pytest.approx(g.base_y, abs=1e-5) and bb[1, 1] == pytest.approx(g.top_y, abs=1e-5)
 
 

@@ -1,14 +1,14 @@
 """Roof generators (plugins/roofs/generators.py): freestanding, fitted onto masses, snapped."""
 from __future__ import annotations
 
-import json
 
 import msgpack
 import numpy as np
 import pytest
-import trimesh
 
-from buildingsketch.engine.geometry import csg, synth
+from meshchecks import assert_valid_generated
+
+from buildingsketch.engine.geometry import synth
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Rejected
 from buildingsketch.plugins.masses import generators as M
@@ -18,14 +18,7 @@ RNG_SEED = 30
 
 
 def check(g):
-    m = g.mesh
-    assert csg.mesh_problem(m) is None and m.is_watertight()
-    tm = trimesh.Trimesh(m.vertices.astype(np.float64), m.faces, process=False)
-    assert tm.is_watertight and tm.is_winding_consistent and tm.volume > 0
-    json.dumps(g.params)
-    msgpack.packb(g.params)
-    assert pg.area_from_above(g.footprint) > 0
-    assert g.top_y > g.base_y
+    assert_valid_generated(g)
 
 
 def profile(kind, rng, c=(0.0, 0.0), y=0.2, w=0.1, yaw=0.0, h=0.04):

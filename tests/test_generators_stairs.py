@@ -1,14 +1,13 @@
 """Stairs generator (plugins/stairs/generators.py)."""
 from __future__ import annotations
 
-import json
 
-import msgpack
 import numpy as np
 import pytest
-import trimesh
 
-from buildingsketch.engine.geometry import csg, synth
+from meshchecks import assert_valid_generated
+
+from buildingsketch.engine.geometry import synth
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.mesh import MATERIAL_ID
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Rejected
@@ -35,12 +34,8 @@ def block(kind="cuboid", top_y=0.15, bid=3):
 
 
 def check(g, blk):
+    assert_valid_generated(g)
     m = g.mesh
-    assert csg.mesh_problem(m) is None and m.is_watertight()
-    tm = trimesh.Trimesh(m.vertices.astype(np.float64), m.faces, process=False)
-    assert tm.is_watertight and tm.is_winding_consistent and tm.volume > 0
-    json.dumps(g.params)
-    msgpack.packb(g.params)
     assert set(np.unique(m.materials)) == {MATERIAL_ID["stairs"], MATERIAL_ID["frame"]}
     # outside the mass: the stairs' footprint does not overlap the mass's footprint
     assert pg.overlap_area(g.footprint, blk.footprint) < 1e-9

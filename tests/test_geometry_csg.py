@@ -3,19 +3,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import trimesh
+
+from meshchecks import assert_valid_mesh
 
 from buildingsketch.engine.geometry import csg, facade, fitting as ft, roofs, stairs
 from buildingsketch.engine.geometry import polygon as pg
-from buildingsketch.engine.mesh import MATERIAL_ID, MATERIALS
+from buildingsketch.engine.mesh import MATERIALS
 
 
-def assert_valid(mesh):
-    assert csg.mesh_problem(mesh) is None
-    assert mesh.is_watertight()
-    tm = trimesh.Trimesh(mesh.vertices.astype(np.float64), mesh.faces, process=False)
-    assert tm.is_watertight and tm.is_winding_consistent and tm.volume > 0
-    assert len(mesh.materials) == len(mesh.faces) and int(mesh.materials.max()) < len(MATERIALS)
+assert_valid = assert_valid_mesh
 
 
 def counts(mesh):

@@ -44,6 +44,16 @@ MAX_OPENINGS = 240  # beyond this the tile width grows so generation stays fast
 CORNER_DEG = 25.0
 
 
+def _metres(value, default: float) -> float:
+    """An appearance length in real metres; anything unusable (not a number, NaN, <= 0.5 m)
+    falls back to `default`."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return default
+    return v if np.isfinite(v) and v > 0.5 else default
+
+
 @dataclass(frozen=True)
 class Style:
     floor_height: float  # workspace metres
@@ -56,20 +66,8 @@ class Style:
     def from_appearance(cls, appearance: dict | None, model_scale: float) -> "Style":
         a = dict(appearance or {})
         scale = float(model_scale) if model_scale and np.isfinite(model_scale) and model_scale > 0 else 100.0
-        fh = a.get("floor_height", 3.0)
-        try:
-            fh = float(fh)
-        except (TypeError, ValueError):
-            fh = 3.0
-        if not np.isfinite(fh) or fh <= 0.5:
-            fh = 3.0
-        ws = a.get("window_spacing", 3.0)
-        try:
-            ws = float(ws)
-        except (TypeError, ValueError):
-            ws = 3.0
-        if not np.isfinite(ws) or ws <= 0.5:
-            ws = 3.0
+        fh = _metres(a.get("floor_height"), 3.0)
+        ws = _metres(a.get("window_spacing"), 3.0)
         window = a.get("window", "rect")
         window = window if window in WINDOWS else "rect"
         wall = a.get("wall", "brick")
