@@ -71,9 +71,9 @@ class Engine:
         with self.active():
             self.session_entity = esper.create_entity(Session())
             self.session: Session = esper.component_for_entity(self.session_entity, Session)
+            # run by step() in this order (not esper.process(): one failing system must not
+            # stop the others), so they are not also registered with esper
             self.systems = _build_systems(self)
-            for prio, system in enumerate(self.systems):
-                esper.add_processor(system, priority=len(self.systems) - prio)
         for err in self.registry.errors:
             self.session.say(str(err))
 
@@ -178,12 +178,10 @@ class Engine:
     def recording_header(self) -> dict:
         from buildingsketch import __version__
 
-        models = {}
-        if self._recognizer is not None or self.registry:
-            try:
-                models = self.recognizer.model_hashes()
-            except Exception as e:  # no models: recorded as such; replay checks the same way
-                models = {"error": f"{type(e).__name__}: {e}"}
+        try:
+            models = self.recognizer.model_hashes()
+        except Exception as e:  # no models: recorded as such; replay checks the same way
+            models = {"error": f"{type(e).__name__}: {e}"}
         return {"engine": __version__, "plugins": self.registry.versions(), "models": models,
                 "config": self.config.to_dict(), "seed": int(self.config.seed)}
 

@@ -21,10 +21,11 @@ def two_block_script():
 def test_systems_run_in_declared_order(make_engine):
     eng = make_engine()
     assert [s.name for s in eng.systems] == list(SYSTEM_ORDER)
-    with eng.active():
-        procs = sorted(esper._processors, key=lambda p: -p.priority) if hasattr(esper, "_processors") else None
-    if procs is not None:
-        assert [p.name for p in procs] == list(SYSTEM_ORDER)
+    ran = []
+    for s in eng.systems:
+        s.process = (lambda orig, name: lambda dt: (ran.append(name), orig(dt)))(s.process, s.name)
+    eng.run(SessionScript().idle(2).frames)
+    assert ran == list(SYSTEM_ORDER) * 2 + ["hierarchy", "render"]  # two frames, then finish()
 
 
 def test_engines_do_not_share_entities(make_engine):
