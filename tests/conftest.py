@@ -47,7 +47,7 @@ def toy_generate(ctx):
     pts = np.concatenate(ctx.strokes)
     if len(pts) < 3:
         raise Rejected("too few points")
-    (x0, y, z0), (x1, _, z1) = pts.min(axis=0), pts.max(axis=0)
+    (x0, _, z0), (x1, _, z1) = pts.min(axis=0), pts.max(axis=0)
     top = float(pts[:, 1].max())
     if x1 - x0 < 1e-3 or z1 - z0 < 1e-3:
         raise Rejected("flat outline")

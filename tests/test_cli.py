@@ -1,7 +1,6 @@
 """The command line: one-line errors with exit status 2, and the subcommands of interfaces.md."""
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 

@@ -1,7 +1,6 @@
 """Recordings: incremental writing, exact replay, truncated and garbage files, limits."""
 from __future__ import annotations
 
-import os
 
 import msgpack
 import pytest
