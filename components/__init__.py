@@ -78,6 +78,7 @@ class Primitive:
     timings_ms: dict[str, float] = field(default_factory=dict)
     alive: bool = True
     dirty: bool = True  # renderer re-uploads when True
+    entry: int = 0  # the Generate press (or sketch entry) that made it, counted from 1
 
 
 @dataclass
@@ -106,3 +107,6 @@ class Rejection:
     entry: int
     reason: str
     stroke_ids: tuple[int, ...] = ()
+    # "unrecognized" | "rejected" (the generator said why: the user's to fix) |
+    # "plugin_error" (a plug-in bug or invalid output: not the user's fault)
+    kind: str = "rejected"

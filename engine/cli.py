@@ -11,6 +11,7 @@ import sys
 from importlib import resources
 
 EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1  # the run itself went wrong: a generator bug, fewer blocks than recorded, another digest
 
 
 class CLIError(Exception):
@@ -81,19 +82,30 @@ def _summary(engine, out: str, missing: list[str], extra: list[str] = ()) -> Non
     print(f"  digest {engine.digest()}")
 
 
-def cmd_replay(args) -> int:
+def _failed(res, expect_digest: bool = False) -> int:
+    """Exit status of a finished run: 1, with one line on stderr, when it did not do its job.
+    The outputs are written either way (nothing is lost), but a demo that builds nothing is a
+    failure, not a success with a summary."""
+    problems = res.failures(expect_digest)
+    if not problems:
+        return 0
+    print(f"buildingsketch: error: {'; '.join(problems)}", file=sys.stderr)
+    return EXIT_FAILED
+
+
+def cmd_replay(args, expect_digest: bool = False) -> int:
     from buildingsketch.engine.runner import replay
 
     res = replay(args.file)
     try:
         missing = write_outputs(res.engine, args.out, args.render)
         warnings = list(res.warnings)
-        if res.recorded_digest and res.recorded_digest != res.engine.digest():
+        if not expect_digest and res.recorded_digest and res.recorded_digest != res.engine.digest():
             warnings.append(f"digest differs from the one recorded ({res.recorded_digest[:16]}...)")
         _summary(res.engine, args.out, missing, warnings)
+        return _failed(res, expect_digest)
     finally:
         res.engine.close()
-    return 0
 
 
 def cmd_demo(args) -> int:
@@ -102,7 +114,7 @@ def cmd_demo(args) -> int:
         raise CLIError(f"{path}: bundled demo session is missing (run scripts/make_demo_session.py)")
     args.file, args.render = path, True
     print(f"replaying bundled session {os.path.basename(path)} headless")
-    return cmd_replay(args)
+    return cmd_replay(args, expect_digest=True)  # the bundled demo must match on any machine
 
 
 def cmd_sketch(args) -> int:
@@ -112,9 +124,9 @@ def cmd_sketch(args) -> int:
     try:
         missing = write_outputs(res.engine, args.out, args.render)
         _summary(res.engine, args.out, missing)
+        return _failed(res)
     finally:
         res.engine.close()
-    return 0
 
 
 def cmd_plugins(args) -> int:

@@ -57,10 +57,15 @@ class RecordingWriter:
         if self._unflushed >= FLUSH_FRAMES or time.monotonic() - self._last_flush >= FLUSH_SECONDS:
             self._flush()
 
-    def close(self, digest: str | None = None) -> None:
+    def close(self, digest: str | None = None, digest_exact: str | None = None, blocks: int | None = None) -> None:
         if self._f.closed:
             return
-        self._f.write(self._packer.pack(["E", {"frames": self.frames, "digest": digest}]))
+        footer = {"frames": self.frames, "digest": digest}
+        if digest_exact is not None:  # same-machine bit-exactness
+            footer["digest_exact"] = digest_exact
+        if blocks is not None:  # a replay that builds fewer blocks than this failed
+            footer["blocks"] = int(blocks)
+        self._f.write(self._packer.pack(["E", footer]))
         self._flush()
         self._f.close()
 

@@ -36,7 +36,7 @@ def build_report(engine) -> dict:
         base, top = placed_levels(p, tr)
         box = mesh.bbox()
         blocks.append({
-            "id": int(e), "type": p.block_type, "confidence": _r(p.confidence), "strokes": len(p.stroke_ids),
+            "id": int(e), "entry": int(p.entry), "type": p.block_type, "confidence": _r(p.confidence), "strokes": len(p.stroke_ids),
             "parent": hi.parent, "tree": int(hi.tree),
             "footprint": [[_r(x), _r(z)] for x, z in _ccw(placed_footprint(p, tr))],
             "base_y": _r(base), "top_y": _r(top), "height": _r(top - base),
@@ -49,8 +49,9 @@ def build_report(engine) -> dict:
     return {
         "engine": {"version": __version__, "plugins": engine.registry.versions()},
         "digest": engine.digest(),
+        "digest_exact": engine.digest_exact(),
         "blocks": blocks,
-        "rejected": [{"entry": r.entry, "reason": r.reason} for r in s.rejected],
+        "rejected": [{"entry": r.entry, "reason": r.reason, "kind": r.kind} for r in s.rejected],
         "frames": s.frame_index + 1,
         "messages": list(s.messages),
         "plugin_errors": [str(e) for e in engine.registry.errors],

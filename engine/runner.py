@@ -22,6 +22,20 @@ class RunResult:
     engine: Engine
     warnings: list[str] = field(default_factory=list)
     recorded_digest: str | None = None
+    recorded_blocks: int | None = None  # blocks the recording's footer says it built
+
+    def failures(self, expect_digest: bool = False) -> list[str]:
+        """Why this run did not do what it should, one line each (empty when it did)."""
+        out = []
+        errs = self.engine.session.plugin_errors
+        if errs:
+            out.append(f"{len(errs)} generator error(s), first: {errs[0]}")
+        built = len(self.engine.blocks())
+        if self.recorded_blocks is not None and built < self.recorded_blocks:
+            out.append(f"built {built} of the {self.recorded_blocks} blocks the recording says it should")
+        if expect_digest and self.recorded_digest and self.recorded_digest != self.engine.digest():
+            out.append(f"digest {self.engine.digest()[:16]}... differs from the recorded {self.recorded_digest[:16]}...")
+        return out
 
 
 def replay(path, config: Config | None = None, registry=None, recognizer=None) -> RunResult:
@@ -54,7 +68,8 @@ def replay(path, config: Config | None = None, registry=None, recognizer=None) -
                 warnings.append(f"recorded with model {name} {str(h)[:12]}, replaying with "
                                 f"{str(have_models.get(name, 'none'))[:12]}: results may differ")
     eng.run(rec.frames)
-    return RunResult(eng, warnings, rec.digest)
+    blocks = (rec.footer or {}).get("blocks")
+    return RunResult(eng, warnings, rec.digest, blocks if isinstance(blocks, int) and not isinstance(blocks, bool) else None)
 
 
 def _parse_sketch(path: str) -> list[dict]:

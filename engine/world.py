@@ -172,7 +172,7 @@ class Engine:
     def stop_recording(self) -> None:
         if self.recorder is not None:
             self.finish()
-            self.recorder.close(self.digest())
+            self.recorder.close(self.digest(), digest_exact=self.digest_exact(), blocks=len(self.blocks()))
             self.recorder = None
 
     def recording_header(self) -> dict:
@@ -210,7 +210,19 @@ class Engine:
         return sorted(items, key=lambda es: es[1].order)
 
     def digest(self) -> str:
-        """sha256 over the world state that matters: strokes, blocks, meshes, hierarchy."""
+        """sha256 of what a user would call the same result (interfaces.md): block types, the
+        entries that made them, stroke counts, hierarchy, triangle counts and material ids, and
+        parameters, footprints and placements rounded to 1 mm. Blocks are named by creation
+        order, not entity id. Reproducible across machines and instruction sets, where raw float
+        bytes are not (the last bits of a boolean or a network output can differ)."""
+        from buildingsketch.engine.digest import world_summary
+
+        with self.active():
+            summary = world_summary(self)
+        return hashlib.sha256(msgpack.packb(summary)).hexdigest()
+
+    def digest_exact(self) -> str:
+        """sha256 over raw bytes of strokes, meshes and every field: for same-machine checks."""
         h = hashlib.sha256()
         for e, st in self.strokes(states=("done", "consumed", "drawing")):
             h.update(msgpack.packb([e, st.state, st.hand, st.order, st.closed]))
@@ -222,7 +234,8 @@ class Engine:
                 tr = esper.component_for_entity(e, Transform)
                 h.update(msgpack.packb([e, p.block_type, p.alive, p.params, float(p.base_y), float(p.top_y),
                                         list(p.stroke_ids), p.appearance.as_dict(), hi.parent,
-                                        list(hi.children), hi.tree, list(tr.translation), tr.yaw]))
+                                        list(hi.children), hi.tree, [float(c) for c in tr.translation],
+                                        float(tr.yaw)]))
                 h.update(np.ascontiguousarray(p.footprint, dtype=np.float64).tobytes())
                 p.mesh.digest_update(h)
             for r in self.session.rejected:

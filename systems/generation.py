@@ -7,7 +7,10 @@ the same. A generator that raises is reported by name and isolated: no block, st
 """
 from __future__ import annotations
 
+import logging
+import os
 import time
+import traceback
 from concurrent.futures import Future, ThreadPoolExecutor
 
 import esper
@@ -15,29 +18,31 @@ import numpy as np
 
 from buildingsketch.components import Hierarchy, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.commands import GenerateBlock
-from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.placement import placed_footprint, placed_levels
-from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, Generated, PluginError, Rejected
+from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, PluginError, Rejected
 from buildingsketch.engine.session import GenerateRequest
+from buildingsketch.engine.validity import checked_generated
 from buildingsketch.systems import System
+
+log = logging.getLogger("buildingsketch")
 
 
 def run_generator(block_type, ctx: GenerateContext) -> tuple[str, object, float]:
-    """Call a plug-in's generator and check what it returns. Never raises."""
+    """Call a plug-in's generator and check what it returns (validity.checked_generated).
+    Never raises: "rejected" is the user's to fix, "error" is the plug-in's bug."""
     t0 = time.perf_counter()
     try:
-        out = block_type.generate(ctx)
-        if not isinstance(out, Generated) or not isinstance(out.mesh, Mesh):
-            raise PluginError(block_type.name, f"generator returned {type(out).__name__}, not Generated")
-        if out.mesh.triangle_count == 0 or not np.isfinite(out.mesh.vertices).all():
-            raise PluginError(block_type.name, "generator returned an empty or non-finite mesh")
+        out = checked_generated(block_type.name, block_type.generate(ctx))
         result = ("ok", out)
     except Rejected as e:
         result = ("rejected", str(e) or "rejected by generator")
     except PluginError as e:
         result = ("error", e)
-    except Exception as e:  # a third party's bug: isolate it
-        result = ("error", PluginError(block_type.name, f"generator raised {type(e).__name__}: {e}"))
+    except Exception as e:  # a bug in the plug-in (built-in or not): isolate it, keep the traceback
+        log.error("plug-in %r: generator raised", block_type.name, exc_info=True)
+        where = traceback.extract_tb(e.__traceback__)[-1]
+        result = ("error", PluginError(block_type.name, f"generator raised {type(e).__name__}: {e} "
+                                       f"({os.path.basename(where.filename)}:{where.lineno})"))
     return result[0], result[1], (time.perf_counter() - t0) * 1000.0
 
 
@@ -85,8 +90,8 @@ class GenerationSystem(System):
             out.append(cached[1])
         return out
 
-    def _reject(self, req: GenerateRequest, reason: str) -> None:
-        r = Rejection(req.entry, reason, req.stroke_ids)
+    def _reject(self, req: GenerateRequest, reason: str, kind: str = "rejected") -> None:
+        r = Rejection(req.entry, reason, req.stroke_ids, kind)
         self.session.rejected.append(r)
         self.session.say(f"Generate #{req.entry}: {reason}")
         self.engine.events.emit("block_rejected", r)
@@ -95,10 +100,10 @@ class GenerationSystem(System):
         s = self.session
         if req.label is None:
             if "error" in req.scores:
-                self._reject(req, str(req.scores["error"]))
+                self._reject(req, str(req.scores["error"]), "unrecognized")
             else:
                 best = max(req.scores.items(), key=lambda kv: kv[1], default=("none", 0.0))
-                self._reject(req, f"unrecognized strokes (best: {best[0]} {best[1]:.2f})")
+                self._reject(req, f"unrecognized strokes (best: {best[0]} {best[1]:.2f})", "unrecognized")
             return
         if req.label not in self.engine.registry:
             self._reject(req, f"no plug-in provides block type {req.label!r}")
@@ -129,14 +134,15 @@ class GenerationSystem(System):
             return
         if status == "error":
             self.engine.events.emit("plugin_error", out)
-            self._reject(req, str(out))
+            self.session.plugin_errors.append(str(out))
+            self._reject(req, str(out), "plugin_error")
             return
-        g: Generated = out
+        g = out
         prim = Primitive(
             block_type=req.label, params=g.params, mesh=g.mesh,
             footprint=np.asarray(g.footprint, dtype=np.float64).reshape(-1, 2),
             base_y=float(g.base_y), top_y=float(g.top_y), confidence=req.confidence,
-            stroke_ids=req.stroke_ids, appearance=req.appearance,
+            stroke_ids=req.stroke_ids, appearance=req.appearance, entry=req.entry,
             timings_ms={"recognition": round(req.recognition_ms, 3), "generation": round(ms, 3)})
         parent = g.parent if g.parent in self.session.blocks else None
         e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent))

@@ -16,25 +16,46 @@ from buildingsketch.engine.recording import read_recording
 from buildingsketch.engine.runner import replay
 
 
-def test_demo_replays_to_the_same_digest_twice():
+def test_the_shipped_demo_replays_to_the_digest_stored_in_it():
+    """Compared with the stored truth (recorded on another machine), not with another replay."""
     path = demo_session_path()
     rec = read_recording(path)
     assert rec.warnings == []
-    digests = []
-    for _ in range(2):
-        res = replay(path)
-        try:
-            assert [w for w in res.warnings if "model" in w] == [], "demo session is stale: run scripts/make_demo_session.py"
-            digests.append(res.engine.digest())
-            assert len(res.engine.blocks()) >= 4
-        finally:
-            res.engine.close()
-    assert digests[0] == digests[1]
+    assert rec.footer["blocks"] == 7 and len(rec.footer["digest"]) == 64
+    res = replay(path)
+    try:
+        assert [w for w in res.warnings if "model" in w] == [], "demo session is stale: run scripts/make_demo_session.py"
+        assert len(res.engine.blocks()) == rec.footer["blocks"]
+        assert res.engine.session.rejected == [] and res.engine.session.plugin_errors == []
+        assert res.engine.digest() == rec.digest
+        assert res.failures(expect_digest=True) == []
+    finally:
+        res.engine.close()
 
 
-def test_a_fresh_recording_replays_to_its_stored_digest(tmp_path):
-    """Recorded and replayed on the same machine: the footer digest is reproduced exactly.
-    (The bundled demo was recorded elsewhere; floating point may differ across CPUs.)"""
+def test_demo_fails_loudly_when_a_generator_is_broken(tmp_path, monkeypatch, capsys):
+    """A generator bug (as manifold3d 4 removing Manifold.compose was) makes the demo exit 1 with
+    one line, and report.json files it as a plugin_error, not as the user's rejection."""
+    from buildingsketch.engine import cli
+    from buildingsketch.engine.geometry import csg
+
+    def gone(*a, **k):
+        raise AttributeError("type object 'Manifold' has no attribute 'compose'")
+
+    monkeypatch.setattr(csg, "compose", gone)
+    rc = cli.main(["demo", "--out", str(tmp_path)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1
+    assert len(err) == 1 and "generator error" in err[0] and "AttributeError" in err[0], err
+    rep = json.loads((tmp_path / "report.json").read_text())
+    kinds = {r["kind"] for r in rep["rejected"]}
+    assert "plugin_error" in kinds
+    assert len(rep["blocks"]) < 7
+
+
+def test_a_fresh_recording_replays_to_its_stored_digests(tmp_path):
+    """Recorded and replayed on the same machine: both footer digests are reproduced, the
+    machine-independent one and the bit-exact one."""
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "scripts"))
     try:
         import make_demo_session
@@ -50,12 +71,13 @@ def test_a_fresh_recording_replays_to_its_stored_digest(tmp_path):
     for f in sc.frames:
         eng.step(f)
     eng.stop_recording()
-    live = eng.digest()
+    live, exact = eng.digest(), eng.digest_exact()
     eng.close()
     res = replay(path)
     try:
         assert res.recorded_digest == live
         assert res.engine.digest() == live
+        assert read_recording(path).footer["digest_exact"] == exact == res.engine.digest_exact()
         assert res.warnings == []
     finally:
         res.engine.close()

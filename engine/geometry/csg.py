@@ -28,6 +28,10 @@ M = m3.Manifold
 WALL, GLASS, FRAME, ROOF, STAIRS, GROUND = (MATERIAL_ID[k] for k in ("wall", "glass", "frame", "roof", "stairs", "ground"))
 
 
+# manifold3d 4 raises ManifoldError from constructors and booleans; 3.x has no such class
+MANIFOLD_ERRORS = tuple(c for c in (getattr(m3, "ManifoldError", None),) if c) or (RuntimeError,)
+
+
 class CSGError(RuntimeError):
     """A boolean produced an invalid or empty solid."""
 
@@ -36,7 +40,10 @@ def solid(vertices, faces) -> m3.Manifold:
     """A Manifold from an indexed triangle mesh (outward CCW)."""
     v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
     f = np.ascontiguousarray(faces, dtype=np.uint32).reshape(-1, 3)
-    man = M(m3.Mesh(vert_properties=v, tri_verts=f))
+    try:
+        man = M(m3.Mesh(vert_properties=v, tri_verts=f))
+    except MANIFOLD_ERRORS as e:  # manifold3d 4 raises where 3.x set a status
+        raise CSGError(f"invalid solid: {e or type(e).__name__}") from None
     if man.status() != m3.Error.NoError:
         raise CSGError(f"invalid solid: {man.status().name}")
     return man
@@ -53,6 +60,15 @@ def box(lo, hi, mat: np.ndarray | None = None) -> m3.Manifold:
     hi = np.asarray(hi, dtype=np.float64)
     b = M.cube(tuple(hi - lo)).translate(tuple(lo))
     return b.transform(mat) if mat is not None else b
+
+
+def compose(parts: list) -> m3.Manifold:
+    """Union of solids that do not overlap. manifold3d 3.x had `Manifold.compose`; 4.x removed
+    it, and its batch union already skips the boolean for parts whose boxes are disjoint, so
+    one call serves both majors (and gives the same result on both)."""
+    if len(parts) == 1:
+        return parts[0]
+    return M.batch_boolean(list(parts), m3.OpType.Add)
 
 
 def hull(points) -> m3.Manifold:
@@ -100,9 +116,12 @@ class Parts:
 
     def mesh(self, man: m3.Manifold) -> Mesh:
         """One watertight engine Mesh with a material per face. Raises CSGError when invalid."""
-        if man.status() != m3.Error.NoError:
-            raise CSGError(f"boolean failed: {man.status().name}")
-        mm = man.to_mesh()
+        try:  # booleans are lazy: manifold3d 4 raises here, 3.x sets the status
+            if man.status() != m3.Error.NoError:
+                raise CSGError(f"boolean failed: {man.status().name}")
+            mm = man.to_mesh()
+        except MANIFOLD_ERRORS as e:
+            raise CSGError(f"boolean failed: {e or type(e).__name__}") from None
         V = np.array(mm.vert_properties, dtype=np.float32)[:, :3].copy()
         F = np.array(mm.tri_verts, dtype=np.int64).copy()
         if len(F) == 0:

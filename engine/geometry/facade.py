@@ -216,7 +216,7 @@ def _band_cutters(parts: csg.Parts, base, top, y0, y1, bands, depth, inner_mat, 
     slabs = [parts.add(csg.box((lo[0], ya, lo[1]), (hi[0], yb, hi[1])), "const", band_mat) for ya, yb in bands]
     if not slabs:
         return None
-    return M.compose(slabs) - core
+    return csg.compose(slabs) - core
 
 
 def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True, runs=None) -> tuple[Mesh, dict]:
@@ -307,7 +307,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         if cuts:
             # windows never overlap each other: compose them (no boolean) under one id; each
             # output triangle finds its window (nearest centre) to tell glass from reveal
-            cutters.append(parts.add(M.compose(cuts), "cutgroup",
+            cutters.append(parts.add(csg.compose(cuts), "cutgroup",
                                      (tiles["origin"][kept], tiles["n"][kept], tiles["t"][kept])))
         sill_levels = sorted({float(y0 + (f + 0.35) * fh) for f in np.unique(tiles["floor"]).astype(int)})
     if sill_out > 0 and sill_levels:
@@ -334,7 +334,7 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
             if ring is not None:
                 rings.append(ring)
         if rings:  # disjoint rings: compose them, one union (much cheaper than a batch union)
-            adds.append(parts.add(M.compose(rings), "const", csg.FRAME))
+            adds.append(parts.add(csg.compose(rings), "const", csg.FRAME))
     if body is None:
         body = parts.add(csg.solid(V, F), "body", side)
     if not cutters and not adds:

@@ -2,7 +2,8 @@
 
 The built-in generators raise FitError (the strokes cannot be fitted) or CSGError (a boolean
 failed); the user sees either as a one-line rejection reason and keeps the strokes. Anything
-else a generator raises is a bug, reported the same way, with its type, rather than as a crash.
+else a generator raises (AttributeError, TypeError, ...) is a bug, not the user's fault: it is
+let through, and the generation system reports it as a `plugin_error` with its traceback logged.
 """
 from __future__ import annotations
 
@@ -20,5 +21,3 @@ def rejecting(what: str, fn: Callable[..., Any], *args: Any) -> Any:
         raise
     except (FitError, CSGError) as e:
         raise Rejected(str(e)) from None
-    except Exception as e:  # safety net: a generator only ever raises Rejected
-        raise Rejected(f"{what} generation failed: {type(e).__name__}: {e}") from None
