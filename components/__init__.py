@@ -30,6 +30,7 @@ class Stroke:
     raw: np.ndarray | None = None
     closed: bool = False
     order: int = 0  # global drawing order (monotonic), for deterministic iteration
+    rejected: bool = False  # part of a Generate that was rejected: kept, shown marked
     # While drawing: (t, pinch point, raw point) samples appended per frame; arrays on finish.
     samples: list = field(default_factory=list)
 

@@ -23,6 +23,10 @@ class GenerateRequest:
     appearance: Appearance
     recognition_ms: float = 0.0
     frame: int = 0
+    hint: str = ""  # the recognizer's one-line reason when unrecognized (what was missing)
+    # strokes kept from an earlier rejected Generate that this request leaves out: set aside
+    # (still shown, marked rejected) when it succeeds, so they cannot spoil later Generates
+    set_aside: tuple[int, ...] = ()
 
 
 @dataclass

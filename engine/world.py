@@ -50,6 +50,23 @@ def _build_systems(engine: "Engine") -> list:
     return [classes[name](engine) for name in SYSTEM_ORDER]
 
 
+# The libraries whose versions shape results (meshes from manifold3d, scores from onnxruntime):
+# recorded in each recording's header, so a replay with others says why its digest may differ.
+RESULT_LIBRARIES = ("manifold3d", "numpy", "onnxruntime", "shapely", "scipy")
+
+
+def library_versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {}
+    for name in RESULT_LIBRARIES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "none"
+    return out
+
+
 class Engine:
     """A running session. Feed it InputFrames with `step`; read blocks with `blocks()`."""
 
@@ -183,7 +200,8 @@ class Engine:
         except Exception as e:  # no models: recorded as such; replay checks the same way
             models = {"error": f"{type(e).__name__}: {e}"}
         return {"engine": __version__, "plugins": self.registry.versions(), "models": models,
-                "config": self.config.to_dict(), "seed": int(self.config.seed)}
+                "config": self.config.to_dict(), "seed": int(self.config.seed),
+                "libraries": library_versions()}
 
     # -- queries -----------------------------------------------------------------------------
     def component(self, entity: int, ctype):

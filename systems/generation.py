@@ -92,6 +92,9 @@ class GenerationSystem(System):
 
     def _reject(self, req: GenerateRequest, reason: str, kind: str = "rejected") -> None:
         r = Rejection(req.entry, reason, req.stroke_ids, kind)
+        for e in req.stroke_ids:  # kept for the user to fix, shown marked as rejected
+            if esper.entity_exists(e):
+                esper.component_for_entity(e, Stroke).rejected = True
         self.session.rejected.append(r)
         self.session.say(f"Generate #{req.entry}: {reason}")
         self.engine.events.emit("block_rejected", r)
@@ -102,8 +105,10 @@ class GenerationSystem(System):
             if "error" in req.scores:
                 self._reject(req, str(req.scores["error"]), "unrecognized")
             else:
-                best = max(req.scores.items(), key=lambda kv: kv[1], default=("none", 0.0))
-                self._reject(req, f"unrecognized strokes (best: {best[0]} {best[1]:.2f})", "unrecognized")
+                best = sorted(req.scores.items(), key=lambda kv: (-kv[1], kv[0]))[:2]
+                near = ", ".join(f"{k} {v:.2f}" for k, v in best) or "none"
+                why = f"{req.hint}; " if req.hint else ""
+                self._reject(req, f"unrecognized strokes ({why}closest: {near})", "unrecognized")
             return
         if req.label not in self.engine.registry:
             self._reject(req, f"no plug-in provides block type {req.label!r}")
@@ -145,6 +150,11 @@ class GenerationSystem(System):
             stroke_ids=req.stroke_ids, appearance=req.appearance, entry=req.entry,
             timings_ms={"recognition": round(req.recognition_ms, 3), "generation": round(ms, 3)})
         parent = g.parent if g.parent in self.session.blocks else None
+        for sid in req.stroke_ids:
+            esper.component_for_entity(sid, Stroke).rejected = False
+        for sid in req.set_aside:  # old rejected strokes this block did without
+            if sid in self.session.pending_strokes:
+                self.session.pending_strokes.remove(sid)
         e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent))
         self.session.blocks.append(e)
         self.engine.commands.push(GenerateBlock(e, req.stroke_ids))

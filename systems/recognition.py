@@ -4,8 +4,15 @@ While the user draws, it recognizes the pending strokes plus the open one every
 `live_recognition_every` frames and emits `recognized`, so the user sees the type before pressing
 Generate. On Generate it recognizes the strokes drawn since the last Generate and queues a
 GenerateRequest for the generation system. It reads the strokes' raw samples: the recognizer
-was trained on tracker-rate samples (slow at corners), not on the pipeline's resampled points. An unrecognized result still becomes a request (with
-label None): the generation system reports it and keeps the strokes.
+was trained on tracker-rate samples (slow at corners), not on the pipeline's resampled points.
+An unrecognized result still becomes a request (with label None): the generation system reports
+it and keeps the strokes, marked rejected.
+
+No cascade after a rejection: strokes kept from a rejected Generate are tried once more together
+with the new ones (the user may have added what was missing). If that whole set is
+unrecognized, the new strokes are recognized on their own; when they make a block, the old
+rejected strokes are set aside (still visible, marked; a scribble deletes them) instead of being
+mixed into every later Generate.
 """
 from __future__ import annotations
 
@@ -60,14 +67,27 @@ class RecognitionSystem(System):
             return
         s.entry_counter += 1
         ids = tuple(s.pending_strokes)
-        strokes = [esper.component_for_entity(e, Stroke).raw for e in ids]
+        comps = {e: esper.component_for_entity(e, Stroke) for e in ids}
+        fresh = tuple(e for e in ids if not comps[e].rejected)
         t0 = time.perf_counter()
-        try:
-            pred = self._predict(strokes)
-            label, conf, scores = pred.label, float(pred.confidence), dict(pred.scores)
-        except Exception as e:
-            label, conf, scores = None, 0.0, {"error": f"recognizer unavailable: {type(e).__name__}: {e}"}
+        label, conf, scores, hint = self._recognize([comps[e].raw for e in ids])
+        set_aside: tuple[int, ...] = ()
+        if label is None and fresh and len(fresh) < len(ids) and "error" not in scores:
+            label2, conf2, scores2, hint2 = self._recognize([comps[e].raw for e in fresh])
+            if label2 is not None:  # the new strokes make a block on their own
+                set_aside = tuple(e for e in ids if e not in fresh)
+                ids, label, conf, scores, hint = fresh, label2, conf2, scores2, hint2
+            else:  # report what the new strokes alone look like, and reject those
+                ids, scores, hint = fresh, scores2, hint2
         ms = (time.perf_counter() - t0) * 1000.0
         s.generate_requests.append(GenerateRequest(
             entry=s.entry_counter, stroke_ids=ids, label=label, confidence=conf, scores=scores,
-            appearance=Appearance(**s.appearance.as_dict()), recognition_ms=ms, frame=s.frame_index))
+            appearance=Appearance(**s.appearance.as_dict()), recognition_ms=ms, frame=s.frame_index,
+            hint=hint, set_aside=set_aside))
+
+    def _recognize(self, strokes: list[np.ndarray]) -> tuple[str | None, float, dict, str]:
+        try:
+            pred = self._predict(strokes)
+            return pred.label, float(pred.confidence), dict(pred.scores), str(getattr(pred, "reason", "") or "")
+        except Exception as e:
+            return None, 0.0, {"error": f"recognizer unavailable: {type(e).__name__}: {e}"}, ""

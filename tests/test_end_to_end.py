@@ -27,8 +27,11 @@ def test_the_shipped_demo_replays_to_the_digest_stored_in_it():
         assert [w for w in res.warnings if "model" in w] == [], "demo session is stale: run scripts/make_demo_session.py"
         assert len(res.engine.blocks()) == rec.footer["blocks"]
         assert res.engine.session.rejected == [] and res.engine.session.plugin_errors == []
-        assert res.engine.digest() == rec.digest
         assert res.failures(expect_digest=True) == []
+        if res.same_libraries:  # with the pinned versions (constraints.txt), on any machine
+            assert res.engine.digest() == rec.digest
+        else:  # e.g. the oldest supported manifold3d triangulates differently: said, not hidden
+            assert any("geometry and digest may differ" in w for w in res.warnings)
     finally:
         res.engine.close()
 
@@ -117,3 +120,30 @@ def test_sketch_command_builds_a_stacked_building(tmp_path):
     mass, roofb = rep["blocks"]
     assert roofb["parent"] == mass["id"] and roofb["tree"] == mass["tree"]
     assert roofb["base_y"] == pytest.approx(mass["top_y"], abs=1e-6)
+
+
+def test_a_session_with_a_bad_entry_in_the_middle_builds_everything_else():
+    """Hand-tracked session with the real models: cuboid, a random scrawl (rejected), then three
+    more blocks. The scrawl is kept, marked rejected, and does not spoil the entries after it."""
+    from buildingsketch.components import Stroke
+    from buildingsketch.engine.config import Config
+    from buildingsketch.engine.input.synth import SessionScript
+    from buildingsketch.engine.world import Engine
+
+    rng = np.random.default_rng(4)
+    scrawl = (np.cumsum(rng.normal(0, 0.004, (120, 3)), axis=0) + [0.4, 0.3, 0.4]).astype(np.float32)
+    sc = SessionScript()
+    sc.idle(5)
+    sc.generate(template_strokes("cuboid", 1, at=(0.0, 0.0), size=0.12, top=0.2, outline_only=True))
+    sc.generate([scrawl])
+    sc.generate(template_strokes("cylinder", 2, at=(0.3, 0.0), size=0.1, top=0.15, outline_only=True))
+    sc.generate(template_strokes("freeform", 3, at=(-0.3, 0.0), size=0.15, top=0.1, outline_only=True))
+    sc.generate(template_strokes("cuboid", 4, at=(0.0, 0.3), size=0.1, top=0.12, outline_only=True))
+    sc.idle(20)
+    with Engine(Config(seed=1)) as eng:
+        eng.run(sc.frames)
+        assert [p.block_type for _, p in eng.blocks()] == ["cuboid", "cylinder", "freeform", "cuboid"]
+        assert [(r.entry, r.kind) for r in eng.session.rejected] == [(2, "unrecognized")]
+        assert "closest:" in eng.session.rejected[0].reason
+        (sid,) = eng.session.rejected[0].stroke_ids
+        assert eng.component(sid, Stroke).rejected

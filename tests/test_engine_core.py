@@ -8,6 +8,7 @@ import pytest
 from buildingsketch.engine.events import EventBus
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.world import SYSTEM_ORDER
+from buildingsketch.components import Stroke
 from conftest import square
 
 
@@ -124,8 +125,40 @@ def test_unrecognized_keeps_strokes(make_engine):
     eng.recognizer.predict = lambda strokes: type("P", (), {"label": None, "confidence": 0.2, "scores": {"toybox": 0.2}})()
     eng.run(sc.frames)
     assert eng.blocks() == []
-    assert eng.session.rejected[0].reason == "unrecognized strokes (best: toybox 0.20)"
+    assert eng.session.rejected[0].reason == "unrecognized strokes (closest: toybox 0.20)"
+    assert eng.session.rejected[0].kind == "unrecognized"
     assert len(eng.session.pending_strokes) == 1
+    (e, st), = eng.strokes()
+    assert st.rejected
+
+
+def test_a_rejected_generate_does_not_spoil_the_next_ones(make_engine):
+    """A bad entry in the middle of a session: it is rejected and kept (marked); the next
+    Generate, unrecognized as a whole, is recognized from its new strokes alone and the old
+    rejected strokes are set aside, so every later entry is built as drawn (no cascade)."""
+    from conftest import Prediction
+
+    def predict(strokes):  # a fake that, like the real one, refuses mixtures
+        if len(strokes) == 1 and np.linalg.norm(strokes[0][0] - strokes[0][-1]) < 0.02:
+            return Prediction("toybox", 0.97, {"toybox": 0.97, "toyboom": 0.0})
+        return Prediction(None, 0.1, {"toybox": 0.1, "toyboom": 0.0})
+
+    junk = np.array([[0.5, 0.3, 0.0], [0.52, 0.31, 0.01], [0.55, 0.29, 0.03], [0.58, 0.3, 0.02],
+                     [0.6, 0.32, 0.0], [0.63, 0.3, 0.05]])
+    sc = SessionScript()
+    sc.draw(square(cx=0.0)).press("generate").idle(12)
+    sc.draw(junk).press("generate").idle(12)  # the deliberate bad entry
+    for i in range(3):
+        sc.draw(square(cx=0.3 + 0.3 * i)).press("generate").idle(12)
+    eng = make_engine()
+    eng.recognizer.predict = predict
+    eng.run(sc.frames)
+    assert len(eng.blocks()) == 4
+    assert [r.entry for r in eng.session.rejected] == [2]
+    junk_id = eng.session.rejected[0].stroke_ids[0]
+    assert eng.component(junk_id, Stroke).rejected and eng.component(junk_id, Stroke).state == "done"
+    assert eng.session.pending_strokes == []
+    assert any("Generate #2" in m for m in eng.session.messages)
 
 
 def test_mode_machine_and_events(make_engine):
