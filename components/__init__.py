@@ -86,9 +86,12 @@ class Primitive:
 class Hierarchy:
     """Place of a block in its building's hierarchy tree (BuildingSketch Fig. 7)."""
 
-    parent: int | None = None
+    parent: int | None = None  # the block it rests on or is attached to (None: a tree's root)
     children: list[int] = field(default_factory=list)
-    tree: int = 0
+    tree: int = 0  # the root block's id
+    attached_to: int | None = None  # the block its generator attached it to (a hint, kept)
+    support: str = "ground"  # ground | block (rests on its parent) | attached (beside it) | none
+    floating: bool = False  # nothing under it and not attached: flagged, never silently
 
 
 @dataclass

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import esper
 
-from buildingsketch.components import Appearance, Primitive, Stroke, Transform
+from buildingsketch.components import Appearance, Hierarchy, Primitive, Stroke, Transform
 
 
 class Command:
@@ -94,36 +94,62 @@ class GenerateBlock(Command):
         engine.events.emit("block_deleted", self.block)
 
 
+def subtree(block: int) -> list[int]:
+    """The block and everything resting on or attached to it, parents first."""
+    out, todo = [], [block]
+    while todo:
+        e = todo.pop(0)
+        if e in out:  # a cycle would be a bug elsewhere; never loop on it
+            continue
+        out.append(e)
+        todo.extend(esper.component_for_entity(e, Hierarchy).children)
+    return out
+
+
 @dataclass
 class DeleteBlock(Command):
+    """Deletes the block and what rests on or is attached to it (a roof without its mass, stairs
+    without their facade make no sense); undo restores them all."""
+
     block: int
     name: str = "delete block"
+    _blocks: list[int] = field(default_factory=list)
 
     def do(self, engine):
-        p = esper.component_for_entity(self.block, Primitive)
-        p.alive, p.dirty = False, True
-        engine.session.dirty_blocks.append(self.block)
-        engine.events.emit("block_deleted", self.block)
+        if not self._blocks:
+            self._blocks = [e for e in subtree(self.block) if esper.component_for_entity(e, Primitive).alive]
+        for e in self._blocks:
+            p = esper.component_for_entity(e, Primitive)
+            p.alive, p.dirty = False, True
+            engine.session.dirty_blocks.append(e)
+            engine.events.emit("block_deleted", e)
 
     def undo(self, engine):
-        p = esper.component_for_entity(self.block, Primitive)
-        p.alive, p.dirty = True, True
-        engine.session.dirty_blocks.append(self.block)
+        for e in self._blocks:
+            p = esper.component_for_entity(e, Primitive)
+            p.alive, p.dirty = True, True
+            engine.session.dirty_blocks.append(e)
+
+
+Pose = tuple[tuple[float, float, float], float]
 
 
 @dataclass
-class MoveBlock(Command):
-    block: int
-    before: tuple[tuple[float, float, float], float]
-    after: tuple[tuple[float, float, float], float]
+class MoveBlocks(Command):
+    """One move or rotate gesture (or scripted action): every block of the moved subtree, with
+    its pose before and after (support and snapping included)."""
+
+    before: dict[int, Pose]
+    after: dict[int, Pose]
     name: str = "move block"
 
-    def _apply(self, engine, pose):
-        tr = esper.component_for_entity(self.block, Transform)
-        tr.translation, tr.yaw = tuple(pose[0]), float(pose[1])
-        esper.component_for_entity(self.block, Primitive).dirty = True
-        engine.session.dirty_blocks.append(self.block)
-        engine.events.emit("block_moved", self.block)
+    def _apply(self, engine, poses):
+        for e, pose in poses.items():
+            tr = esper.component_for_entity(e, Transform)
+            tr.translation, tr.yaw = tuple(float(c) for c in pose[0]), float(pose[1])
+            esper.component_for_entity(e, Primitive).dirty = True
+            engine.session.dirty_blocks.append(e)
+            engine.events.emit("block_moved", e)
 
     def do(self, engine):
         self._apply(engine, self.after)

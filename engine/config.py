@@ -6,6 +6,10 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 
+SNAP_DEFAULTS: dict[str, Any] = {"enabled": True, "support_fraction": 0.25, "facade_distance": 0.01,
+                                  "facade_angle_deg": 12.0, "contact": 0.002}
+
+
 @dataclass
 class Config:
     tick_hz: float = 90.0  # fixed simulation step when frames carry no usable time delta
@@ -26,6 +30,13 @@ class Config:
     # next system; strict mode re-raises instead (for debugging and the engine's own tests).
     strict: bool = False
     recognition_threshold: float | None = None  # None: the calibrated one shipped with the model
+    # Assembly (docs/assembly.md): a base within support_fraction × its height of the ground or a
+    # block top rests there; a mass facade within facade_distance (m) and facade_angle_deg of a
+    # neighbour's turns and moves flush; contact (m) is the touch tolerance for the hierarchy.
+    snapping: dict[str, Any] = field(default_factory=dict)
+
+    def snap(self, key: str):
+        return {**SNAP_DEFAULTS, **(self.snapping or {})}[key]
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -33,3 +33,24 @@ def placed_footprint(p: Primitive, tr: Transform) -> np.ndarray:
 
 def placed_levels(p: Primitive, tr: Transform) -> tuple[float, float]:
     return float(p.base_y + tr.translation[1]), float(p.top_y + tr.translation[1])
+
+
+def rotate_xz(v: np.ndarray, yaw: float) -> np.ndarray:
+    """(x, z) vectors turned by `yaw` the way a Transform turns a block (x' = c x + s z)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    v = np.asarray(v, dtype=np.float64)
+    return np.stack([c * v[..., 0] + s * v[..., 1], -s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def moved_pose(p: Primitive, tr: Transform, shift, dyaw: float = 0.0, center=None) -> tuple[tuple[float, float, float], float]:
+    """The pose of a block after its placed geometry is turned by `dyaw` about the vertical axis
+    through `center` ((x, z); default its own pivot) and then shifted by `shift` (x, y, z): how a
+    subtree moves with the block that is dragged or rotated."""
+    pv = pivot(p)[[0, 2]]
+    t = np.asarray(tr.translation, dtype=np.float64)
+    here = pv + t[[0, 2]]  # where the pivot is now
+    c = here if center is None else np.asarray(center, dtype=np.float64)
+    there = rotate_xz(here - c, dyaw) + c
+    d = np.asarray(shift, dtype=np.float64)
+    new = (float(there[0] - pv[0] + d[0]), float(t[1] + d[1]), float(there[1] - pv[1] + d[2]))
+    return new, float(tr.yaw + dyaw)

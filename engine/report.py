@@ -37,7 +37,7 @@ def build_report(engine) -> dict:
         box = mesh.bbox()
         blocks.append({
             "id": int(e), "entry": int(p.entry), "type": p.block_type, "confidence": _r(p.confidence), "strokes": len(p.stroke_ids),
-            "parent": hi.parent, "tree": int(hi.tree),
+            "parent": hi.parent, "tree": int(hi.tree), "support": hi.support, "floating": bool(hi.floating),
             "footprint": [[_r(x), _r(z)] for x, z in _ccw(placed_footprint(p, tr))],
             "base_y": _r(base), "top_y": _r(top), "height": _r(top - base),
             "bbox": [[_r(c) for c in box[0]], [_r(c) for c in box[1]]],

@@ -54,6 +54,9 @@ class Session:
     dirty_blocks: list[int] = field(default_factory=list)  # changed this frame: hierarchy/render
     redraw: list[int] = field(default_factory=list)  # moved while dragged: render only
     rejected: list[Rejection] = field(default_factory=list)
+    # for the snapping system: blocks just generated, and released moves (root, poses before)
+    snap_new: list[int] = field(default_factory=list)
+    move_releases: list[Any] = field(default_factory=list)
     plugin_errors: list[str] = field(default_factory=list)  # generator bugs this session, one line each
     live_prediction: Any = None  # the last `recognized` Prediction while drawing
     messages: list[str] = field(default_factory=list)  # user-facing feedback, newest last

@@ -30,7 +30,7 @@ _esper_lock = threading.RLock()  # esper's globals are process-wide: one engine 
 
 # The declared system order (lower runs first). Every system is an esper.Processor.
 SYSTEM_ORDER = (
-    "input", "pinch", "capture", "recognition", "generation", "hierarchy", "widgets", "render",
+    "input", "pinch", "capture", "recognition", "generation", "widgets", "snapping", "hierarchy", "render",
 )
 
 
@@ -42,11 +42,13 @@ def _build_systems(engine: "Engine") -> list:
     from buildingsketch.systems.pinch import PinchSystem
     from buildingsketch.systems.recognition import RecognitionSystem
     from buildingsketch.systems.render import RenderSystem
+    from buildingsketch.systems.snapping import SnappingSystem
     from buildingsketch.systems.widgets import WidgetSystem
 
     classes = {"input": InputSystem, "pinch": PinchSystem, "capture": CaptureSystem,
                "recognition": RecognitionSystem, "generation": GenerationSystem,
-               "hierarchy": HierarchySystem, "widgets": WidgetSystem, "render": RenderSystem}
+               "hierarchy": HierarchySystem, "widgets": WidgetSystem, "snapping": SnappingSystem,
+               "render": RenderSystem}
     return [classes[name](engine) for name in SYSTEM_ORDER]
 
 
@@ -177,7 +179,7 @@ class Engine:
         with self.active():
             self.systems[SYSTEM_ORDER.index("capture")].finish_open()
             gen.drain()
-            for name in ("hierarchy", "render"):
+            for name in ("snapping", "hierarchy", "render"):
                 self.systems[SYSTEM_ORDER.index(name)].process(0.0)
 
     # -- recording ---------------------------------------------------------------------------

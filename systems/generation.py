@@ -155,7 +155,8 @@ class GenerationSystem(System):
         for sid in req.set_aside:  # old rejected strokes this block did without
             if sid in self.session.pending_strokes:
                 self.session.pending_strokes.remove(sid)
-        e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent))
+        e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent, attached_to=parent))
         self.session.blocks.append(e)
+        self.session.snap_new.append(e)  # the snapping system settles it onto what is below
         self.engine.commands.push(GenerateBlock(e, req.stroke_ids))
         self.engine.events.emit("block_generated", e)

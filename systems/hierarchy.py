@@ -1,9 +1,13 @@
-"""Hierarchy system: keeps each block's place in its building's tree (BuildingSketch Fig. 7).
+"""Hierarchy system: each block's place in its building's tree, from contact (BuildingSketch
+Fig. 7).
 
-Runs only for blocks changed this frame (`session.dirty_blocks`). A block's parent is the block
-its generator attached it to; a block without one joins the tree of a block whose bounding box it
-touches (within `touch` metres), else it starts a tree of its own. Hidden (undone/deleted)
-blocks leave their parent's children. Snapping of neighbouring faces comes with assembly.
+A block's parent is the block it rests on (its base within `contact` of that block's top and
+their footprints overlapping by area) or, for a block its generator attached to another (stairs
+beside a facade, a roof onto a mass), that block while they still touch. A block with neither
+starts a tree of its own; one whose base is above the ground with nothing under it is flagged
+`floating`. Runs on change: for the blocks in `session.dirty_blocks`, what rests on them, and
+blocks touching them, then renews tree ids down their subtrees. A parent is never taken from a
+block's own subtree, so there are no cycles.
 """
 from __future__ import annotations
 
@@ -11,57 +15,144 @@ import esper
 import numpy as np
 
 from buildingsketch.components import Hierarchy, Primitive, Transform
+from buildingsketch.engine.geometry import snapping as sn
 from buildingsketch.engine.placement import placed_footprint, placed_levels
 from buildingsketch.systems import System
 
 
 class HierarchySystem(System):
     name = "hierarchy"
-    touch = 0.002  # 2 mm in the workspace (20 cm at 1:100)
 
     def __init__(self, engine):
         super().__init__(engine)
-        self._boxes: dict[int, np.ndarray] = {}  # alive block -> placed (2, 3) bounding box
+        # alive block -> (pose key, placed footprint, base, top, polygon, box (min x, z, max x, z))
+        self._geo: dict[int, tuple] = {}
+        self._ids: list[int] = []
+        self._boxes = np.zeros((0, 6))  # min x, y, z, max x, y, z of self._ids
+        self._stale = True
 
     def process(self, dt: float) -> None:
         s = self.session
         if not s.dirty_blocks:
             return
         # the render system, which runs last, clears the list
-        for e in dict.fromkeys(s.dirty_blocks):
-            self._update(e)
+        dirty = list(dict.fromkeys(s.dirty_blocks))
+        for e in dirty:
+            self._refresh(e)
+        if self._stale:
+            self._ids = list(self._geo)
+            self._boxes = np.array([self._geo[e][5] for e in self._ids]).reshape(-1, 6)
+            self._stale = False
+        tol = float(self.engine.config.snap("contact"))
+        todo: dict[int, None] = {}
+        for e in dirty:
+            todo[e] = None
+            for c in esper.component_for_entity(e, Hierarchy).children:
+                todo[c] = None
+            if e in self._geo and len(self._ids):
+                box = self._geo[e][5]
+                touch = ((box[:3] <= self._boxes[:, 3:] + tol) & (self._boxes[:, :3] <= box[3:] + tol)).all(axis=1)
+                for i in np.nonzero(touch)[0]:
+                    todo[self._ids[i]] = None
+        for e in sorted(todo):
+            self._update(e, tol)
+        # tree ids: every changed block and everything below it
+        seen: set[int] = set()
+        for e in sorted(todo):
+            self._renew_trees(e, seen)
 
-    def _bbox(self, e: int) -> np.ndarray:
+    def _refresh(self, e: int) -> None:
         p = esper.component_for_entity(e, Primitive)
-        tr = esper.component_for_entity(e, Transform)
-        fp = placed_footprint(p, tr)
-        lo, hi = placed_levels(p, tr)
-        return np.array([[fp[:, 0].min(), lo, fp[:, 1].min()], [fp[:, 0].max(), hi, fp[:, 1].max()]])
-
-    def _update(self, e: int) -> None:
-        p = esper.component_for_entity(e, Primitive)
-        h = esper.component_for_entity(e, Hierarchy)
-        if h.parent is not None:
-            ph = esper.component_for_entity(h.parent, Hierarchy)
-            if e in ph.children:
-                ph.children.remove(e)
-        self._boxes.pop(e, None)
         if not p.alive:
+            if self._geo.pop(e, None) is not None:
+                self._stale = True
             return
-        if h.parent is not None and not esper.component_for_entity(h.parent, Primitive).alive:
+        tr = esper.component_for_entity(e, Transform)
+        key = (tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y)
+        hit = self._geo.get(e)
+        if hit is not None and hit[0] == key:
+            return
+        fp = placed_footprint(p, tr)
+        b, t = placed_levels(p, tr)
+        box = np.array([fp[:, 0].min(), b, fp[:, 1].min(), fp[:, 0].max(), t, fp[:, 1].max()])
+        self._geo[e] = (key, fp, b, t, sn.polygon(fp), box)
+        self._stale = True
+
+    def _ancestors(self, e: int) -> set[int]:
+        out = set()
+        while e is not None and e not in out:
+            out.add(e)
+            e = esper.component_for_entity(e, Hierarchy).parent
+        return out
+
+    def _update(self, e: int, tol: float) -> None:
+        h = esper.component_for_entity(e, Hierarchy)
+        old = h.parent
+        parent, support = None, "none"
+        g = self._geo.get(e)
+        if g is not None:
+            _key, fp, base, top, poly, box = g
+            support = "ground" if abs(base) <= tol else "none"
+            cands = []
+            if len(self._ids):
+                near = ((box[:3] <= self._boxes[:, 3:] + tol) & (self._boxes[:, :3] <= box[3:] + tol)).all(axis=1)
+                cands = [self._ids[i] for i in np.nonzero(near)[0] if self._ids[i] != e]
+            resting, beside = [], []
+            if cands:
+                polys = [self._geo[c][4] for c in cands]
+                areas = sn.overlap_areas(fp, polys)
+                dists = sn.distances(fp, polys)
+                for c, a, d in zip(cands, areas, dists):
+                    cb, ct = self._geo[c][2], self._geo[c][3]
+                    if abs(base - ct) <= tol and a > sn.MIN_OVERLAP:
+                        resting.append((-ct, c))  # the highest top it rests on, then the oldest
+                    elif d <= tol and base < ct and cb < top:
+                        beside.append(c)
+            # never a parent from its own subtree: walk up from the candidate
+            resting = [c for _, c in sorted(resting) if e not in self._ancestors(c)]
+            beside = [c for c in beside if e not in self._ancestors(c)]
+            if resting:
+                parent, support = resting[0], "block"
+            elif h.attached_to in beside:
+                parent, support = h.attached_to, "attached"
+            if parent is not None and h.attached_to in resting:
+                parent = h.attached_to  # what its generator fitted it to, when it still rests there
+        h.parent = parent
+        h.support = support if g is not None else h.support
+        h.floating = g is not None and support == "none"
+        if old != parent:
+            if old is not None:
+                oh = esper.component_for_entity(old, Hierarchy)
+                if e in oh.children:
+                    oh.children.remove(e)
+        if parent is not None:
+            ph = esper.component_for_entity(parent, Hierarchy)
+            if e not in ph.children:
+                ph.children.append(e)
+                ph.children.sort()
+        if g is None:  # hidden (deleted or undone): out of its parent's children, keeps its own
             h.parent = None
-        box = self._bbox(e)
-        if h.parent is None and self._boxes:
-            ids = np.fromiter(self._boxes, dtype=np.int64)
-            boxes = np.stack(list(self._boxes.values()))
-            touching = ((box[0] <= boxes[:, 1] + self.touch) & (boxes[:, 0] <= box[1] + self.touch)).all(axis=1)
-            if touching.any():
-                h.parent = int(ids[touching][0])  # the earliest such block: dict order is creation order
-        self._boxes[e] = box
-        if h.parent is not None:
-            ph = esper.component_for_entity(h.parent, Hierarchy)
-            ph.children.append(e)
-            ph.children.sort()
-            h.tree = ph.tree
-        else:
-            h.tree = e
+            if old is not None:
+                oh = esper.component_for_entity(old, Hierarchy)
+                if e in oh.children:
+                    oh.children.remove(e)
+
+    def _renew_trees(self, e: int, seen: set[int]) -> None:
+        if e in seen:
+            return
+        root, chain = e, set()
+        while True:
+            chain.add(root)
+            par = esper.component_for_entity(root, Hierarchy).parent
+            if par is None or par in chain:
+                break
+            root = par
+        todo = [e]
+        while todo:
+            x = todo.pop()
+            if x in seen:
+                continue
+            seen.add(x)
+            hx = esper.component_for_entity(x, Hierarchy)
+            hx.tree = root
+            todo.extend(hx.children)

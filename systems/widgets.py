@@ -2,8 +2,10 @@
 
 Each alive block has a move handle (top centre) and a rotate handle (at its first footprint
 corner, on top). In Move mode, pinching within `grab_radius` of a handle grabs it; while held the
-block follows the pinch point (move: translation, rotate: yaw about the footprint centroid); on
-release one MoveBlock command records the change, so undo puts the block back.
+block and its subtree (what rests on it) follow the pinch point (move: translation, rotate: yaw
+about the grabbed block's footprint centroid), never below the ground. On release the gesture
+goes to the snapping system (`session.move_releases`), which settles it and records one
+MoveBlocks command, so one undo puts the whole subtree back.
 """
 from __future__ import annotations
 
@@ -13,8 +15,8 @@ import esper
 import numpy as np
 
 from buildingsketch.components import Primitive, Transform, Widget
-from buildingsketch.engine.commands import MoveBlock
-from buildingsketch.engine.placement import pivot, placed_footprint, placed_levels
+from buildingsketch.engine.commands import subtree
+from buildingsketch.engine.placement import moved_pose, pivot, placed_footprint, placed_levels
 from buildingsketch.systems import System
 
 
@@ -65,28 +67,40 @@ class WidgetSystem(System):
                         best, best_d = we, d
                 if best is not None:
                     w = esper.component_for_entity(best, Widget)
-                    tr = esper.component_for_entity(w.target, Transform)
                     w.grabbed, w.grab_origin = True, tuple(float(x) for x in st.point)
-                    self._grab = (best, st.point.copy(), (tr.translation, tr.yaw))
+                    before = {e: (esper.component_for_entity(e, Transform).translation,
+                                  esper.component_for_entity(e, Transform).yaw) for e in subtree(w.target)}
+                    self._grab = (best, st.point.copy(), before)
             return
         we, start, before = self._grab
         w = esper.component_for_entity(we, Widget)
-        tr = esper.component_for_entity(w.target, Transform)
         if st.pinched and st.point is not None:
+            p = esper.component_for_entity(w.target, Primitive)
+            t0 = before[w.target][0]
+            c = pivot(p)[[0, 2]] + np.array([t0[0], t0[2]])
             if w.kind == "move":
-                d = st.point - start
-                tr.translation = tuple(float(before[0][i] + d[i]) for i in range(3))
+                shift, dyaw = st.point - start, 0.0
             else:
-                p = esper.component_for_entity(w.target, Primitive)
-                c = pivot(p)[[0, 2]] + np.array([before[0][0], before[0][2]])
                 a0 = math.atan2(start[2] - c[1], start[0] - c[0])
                 a1 = math.atan2(st.point[2] - c[1], st.point[0] - c[0])
-                tr.yaw = float(before[1] - (a1 - a0))
-            esper.component_for_entity(w.target, Primitive).dirty = True
-            s.redraw.append(w.target)
+                shift, dyaw = np.zeros(3), float(-(a1 - a0))
+            drag_subtree(before, shift, dyaw, c)
+            s.redraw.extend(before)
         if not st.pinched:
             w.grabbed, w.grab_origin = False, None
             self._grab = None
-            after = (tr.translation, tr.yaw)
-            if after != before:
-                self.engine.commands.push(MoveBlock(w.target, before, after))
+            s.move_releases.append((w.target, before))
+
+
+def drag_subtree(before: dict, shift, dyaw: float, center) -> None:
+    """Place every block of a grabbed subtree: its pose before the gesture, turned by `dyaw`
+    about `center` and shifted, lifted as a whole so that nothing goes below the ground."""
+    poses = {}
+    for e, (t, y) in before.items():
+        poses[e] = moved_pose(esper.component_for_entity(e, Primitive), Transform(t, y), shift, dyaw, center)
+    low = min(esper.component_for_entity(e, Primitive).base_y + poses[e][0][1] for e in poses)
+    lift = max(0.0, -low)
+    for e, (t, y) in poses.items():
+        tr = esper.component_for_entity(e, Transform)
+        tr.translation, tr.yaw = (t[0], t[1] + lift, t[2]), y
+        esper.component_for_entity(e, Primitive).dirty = True

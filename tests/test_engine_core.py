@@ -26,7 +26,7 @@ def test_systems_run_in_declared_order(make_engine):
     for s in eng.systems:
         s.process = (lambda orig, name: lambda dt: (ran.append(name), orig(dt)))(s.process, s.name)
     eng.run(SessionScript().idle(2).frames)
-    assert ran == list(SYSTEM_ORDER) * 2 + ["hierarchy", "render"]  # two frames, then finish()
+    assert ran == list(SYSTEM_ORDER) * 2 + ["snapping", "hierarchy", "render"]  # two frames, then finish()
 
 
 def test_engines_do_not_share_entities(make_engine):

@@ -1,0 +1,253 @@
+"""Assembly: blocks rest on the ground or on each other, snap flush to neighbours, move and
+rotate with what rests on them, and form hierarchy trees by contact, without cycles."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from buildingsketch.components import Hierarchy, Primitive, Transform
+from buildingsketch.engine.config import Config
+from buildingsketch.engine.placement import pivot, placed_footprint, placed_levels
+from buildingsketch.engine.plugin_api import BlockType, Generated, Registry
+from buildingsketch.engine.runner import run_entries
+from buildingsketch.engine.world import Engine
+from conftest import box_mesh, square, toy_template
+
+
+def slab_generate(ctx):
+    """A test-local box: its outline's box at the outline's height, down to the lowest stroke
+    point (a downward stroke sets the base, as masses do) or 0 without one."""
+    top_loop = ctx.strokes[0]
+    (x0, _, z0), (x1, _, z1) = top_loop.min(axis=0), top_loop.max(axis=0)
+    top = float(top_loop[:, 1].max())
+    base = float(min(s[:, 1].min() for s in ctx.strokes[1:])) if len(ctx.strokes) > 1 else 0.0
+    fp = np.array([[x0, z0], [x0, z1], [x1, z1], [x1, z0]], dtype=np.float64)
+    return Generated({}, box_mesh(x0, x1, base, top, z0, z1), fp, base, top)
+
+
+def roof_generate(ctx):
+    """A thin test-local 'roof' slab drawn just above a block, attached to it by the generator."""
+    g = slab_generate(ctx)
+    under = [b for b in ctx.blocks if b.top_y <= g.top_y]
+    parent = max(under, key=lambda b: b.top_y).id if under else None
+    return Generated({}, g.mesh, g.footprint, g.base_y, g.top_y, parent)
+
+
+class SlabRecognizer:
+    """A documented fake: strokes whose first point is above 0.5 m are 'lid', others 'slab'."""
+
+    segment = None
+
+    def predict(self, strokes):
+        from conftest import Prediction
+
+        lab = "lid" if strokes[0][0][1] > 0.5 else "slab"
+        return Prediction(lab, 0.99, {"slab": 0.99 if lab == "slab" else 0.0, "lid": 0.99 if lab == "lid" else 0.0})
+
+    def model_hashes(self):
+        return {"fake": "0"}
+
+
+@pytest.fixture
+def eng():
+    reg = Registry([BlockType("slab", "mass", toy_template, slab_generate, provider="tests", version="1"),
+                    BlockType("lid", "roof", toy_template, roof_generate, provider="tests", version="1")])
+    e = Engine(Config(strict=True, generation_worker=False), registry=reg, recognizer=SlabRecognizer())
+    yield e
+    e.close()
+
+
+def down(x, z, y0, y1):
+    return np.stack([np.full(12, x), np.linspace(y0, y1, 12), np.full(12, z)], axis=1).astype(np.float32)
+
+
+def build(eng, *entries):
+    run_entries(eng, [{"strokes": list(s), "appearance": None} for s in entries])
+    return [e for e, _ in eng.blocks()]
+
+
+def levels(eng, e):
+    return placed_levels(eng.component(e, Primitive), eng.component(e, Transform))
+
+
+def move(eng, block, by=(0.0, 0.0, 0.0), yaw=0.0):
+    """The widgets' path without a hand: drag the subtree, release, let it settle (one frame)."""
+    from buildingsketch.engine.commands import subtree
+    from buildingsketch.engine.input.frames import InputFrame
+    from buildingsketch.systems.widgets import drag_subtree
+
+    with eng.active():
+        before = {e: (eng.component(e, Transform).translation, eng.component(e, Transform).yaw) for e in subtree(block)}
+        p, tr = eng.component(block, Primitive), eng.component(block, Transform)
+        c = pivot(p)[[0, 2]] + np.array([tr.translation[0], tr.translation[2]])
+        drag_subtree(before, np.asarray(by, dtype=float), yaw, c)
+        eng.session.move_releases.append((block, before))
+    eng.step(InputFrame(t=eng.session.frame.t + 1 / 90))
+
+
+def press(eng, name):
+    from buildingsketch.engine.input.frames import InputFrame
+
+    eng.step(InputFrame(t=eng.session.frame.t + 1 / 90, press=name))
+    eng.step(InputFrame(t=eng.session.frame.t + 1 / 90))
+
+
+def no_cycles(eng):
+    for e, _ in eng.blocks():
+        seen = set()
+        x = e
+        while x is not None:
+            assert x not in seen, f"cycle through {x}"
+            seen.add(x)
+            x = eng.component(x, Hierarchy).parent
+
+
+def test_a_mass_drawn_a_little_above_the_ground_rests_on_it():
+    """Short downward strokes (the block would float 2 cm up, 20% of its height): it drops."""
+    for gap, rests in ((0.02, True), (0.05, False)):  # 20% and 50% of a 10 cm tall block
+        reg = Registry([BlockType("slab", "mass", toy_template, slab_generate, provider="t", version="1")])
+        with Engine(Config(generation_worker=False), registry=reg, recognizer=SlabRecognizer()) as reg_eng:
+            top = 0.1 + gap
+            (b,) = build(reg_eng, [square(y=top, half=0.05), down(-0.05, -0.05, top, gap)])
+            lo, hi = levels(reg_eng, b)
+            h = reg_eng.component(b, Hierarchy)
+            if rests:
+                assert lo == pytest.approx(0.0, abs=1e-9) and not h.floating and h.support == "ground"
+            else:
+                assert lo == pytest.approx(gap) and h.floating
+                from buildingsketch.engine.report import build_report
+
+                assert build_report(reg_eng)["blocks"][0]["floating"] is True
+
+
+def test_a_block_drawn_near_a_top_rests_there_and_becomes_its_child(eng):
+    a, b = build(eng, [square(y=0.2, half=0.08)],
+                 [square(y=0.33, half=0.04), down(-0.04, -0.04, 0.33, 0.215)])  # 1.5 cm above a's top
+    assert levels(eng, b)[0] == pytest.approx(0.2, abs=1e-6)
+    hb = eng.component(b, Hierarchy)
+    assert hb.parent == a and hb.tree == a and hb.support == "block"
+    assert eng.component(a, Hierarchy).children == [b]
+
+
+def test_moving_a_mass_carries_its_roof_and_undo_restores_both(eng):
+    a, r = build(eng, [square(y=0.2, half=0.06)], [square(y=0.6, half=0.06), down(0.06, 0.06, 0.6, 0.2)])
+    assert eng.component(r, Hierarchy).parent == a
+    move(eng, a, by=(0.3, 0.0, 0.1))
+    for e in (a, r):
+        assert eng.component(e, Transform).translation == pytest.approx((0.3, 0.0, 0.1))
+    assert eng.component(r, Hierarchy).parent == a
+    press(eng, "undo")
+    for e in (a, r):
+        assert eng.component(e, Transform).translation == pytest.approx((0.0, 0.0, 0.0))
+    press(eng, "redo")
+    assert eng.component(r, Transform).translation == pytest.approx((0.3, 0.0, 0.1))
+
+
+def test_rotating_a_root_with_a_roof_turns_both_without_a_cycle(eng):
+    a, r = build(eng, [square(y=0.2, half=0.06)], [square(y=0.6, cx=0.02, half=0.03), down(0.0, 0.0, 0.6, 0.2)])
+    move(eng, a, yaw=0.7)
+    no_cycles(eng)
+    assert eng.component(r, Hierarchy).parent == a and eng.component(a, Hierarchy).parent is None
+    assert eng.component(r, Transform).yaw == pytest.approx(0.7)
+    # the roof turned about the mass's centre: its centre is where the turn puts it
+    rc = placed_footprint(eng.component(r, Primitive), eng.component(r, Transform)).mean(axis=0)
+    c, s = np.cos(0.7), np.sin(0.7)
+    assert rc == pytest.approx([c * 0.02, -s * 0.02], abs=1e-9)
+
+
+def test_nothing_sinks_below_the_ground(eng):
+    (a,) = build(eng, [square(y=0.2, half=0.06)])
+    move(eng, a, by=(0.0, -0.5, 0.0))
+    assert levels(eng, a)[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_moving_a_child_off_its_parent_makes_it_a_tree_of_its_own(eng):
+    a, b = build(eng, [square(y=0.2, half=0.08)], [square(y=0.3, half=0.03), down(0, 0, 0.3, 0.2)])
+    move(eng, b, by=(0.5, -0.2, 0.0))  # off to the side, down to the ground
+    hb = eng.component(b, Hierarchy)
+    assert hb.parent is None and hb.tree == b and eng.component(a, Hierarchy).children == []
+    press(eng, "undo")
+    assert eng.component(b, Hierarchy).parent == a
+
+
+def test_deleting_a_mass_deletes_what_rests_on_it_and_undo_restores_both(eng):
+    from buildingsketch.engine.commands import DeleteBlock
+
+    a, r, other = build(eng, [square(y=0.2, half=0.06)], [square(y=0.6, half=0.06), down(0.06, 0.06, 0.6, 0.2)],
+                        [square(cx=0.5, y=0.1, half=0.05)])
+    with eng.active():
+        eng.commands.push(DeleteBlock(a))
+    press(eng, "draw")  # any frame: the hierarchy updates
+    assert [e for e, _ in eng.blocks()] == [other]
+    press(eng, "undo")
+    assert [e for e, _ in eng.blocks()] == [a, r, other]
+    assert eng.component(r, Hierarchy).parent == a and eng.component(a, Hierarchy).children == [r]
+
+
+def _quad(cx, cz, hx, hz, yaw, y):
+    c, s = np.cos(yaw), np.sin(yaw)
+    pts = []
+    for u in np.linspace(0, 4, 81):
+        k, f = int(u) % 4, u - int(u)
+        corners = [(-hx, -hz), (hx, -hz), (hx, hz), (-hx, hz), (-hx, -hz)]
+        a, b = np.array(corners[k]), np.array(corners[k + 1])
+        x, z = a + (b - a) * f
+        pts.append((cx + c * x - s * z, y, cz + s * x + c * z))
+    return np.array(pts, dtype=np.float32)
+
+
+def test_a_mass_drawn_against_a_facade_snaps_flush_and_parallel():
+    from buildingsketch.engine.geometry import snapping as sn
+
+    # a neighbour's facade at x = 0.1; the new block's facing edge 4 mm off and 5 degrees turned
+    fp_a = np.array([[-0.1, -0.1], [-0.1, 0.1], [0.1, 0.1], [0.1, -0.1]])
+    if sn.polygon(fp_a).exterior.is_ccw:  # x, z with z as 'y' reads the other way round
+        fp_a = fp_a[::-1]
+    yaw = np.radians(5)
+    loc = np.array([[-0.05, -0.05], [0.05, -0.05], [0.05, 0.05], [-0.05, 0.05]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    fp_b = np.stack([c * loc[:, 0] - s * loc[:, 1], s * loc[:, 0] + c * loc[:, 1]], axis=1) + [0.154, 0.0]
+    if sn.polygon(fp_b).exterior.is_ccw != sn.polygon(fp_a).exterior.is_ccw:
+        fp_b = fp_b[::-1]
+    snap = sn.facade_snap(fp_b, fp_b.mean(axis=0), [fp_a], 0.01, 12.0)
+    assert snap is not None
+    dyaw, d = snap
+    from buildingsketch.engine.placement import rotate_xz
+
+    out = rotate_xz(fp_b - fp_b.mean(axis=0), dyaw) + fp_b.mean(axis=0) + d
+    assert out[:, 0].min() == pytest.approx(0.1, abs=1e-9)  # flush with x = 0.1
+    edge = sorted(out, key=lambda p: p[0])[:2]
+    assert edge[0][0] == pytest.approx(edge[1][0], abs=1e-9)  # parallel to it
+    assert sn.facade_snap(fp_b + [0.05, 0.0], fp_b.mean(axis=0) + [0.05, 0.0], [fp_a], 0.01, 12.0) is None
+
+
+def test_snapping_can_be_turned_off():
+    reg = Registry([BlockType("slab", "mass", toy_template, slab_generate, provider="t", version="1")])
+    cfg = Config(generation_worker=False, snapping={"enabled": False})
+    with Engine(cfg, registry=reg, recognizer=SlabRecognizer()) as e:
+        (b,) = build(e, [square(y=0.12, half=0.05), down(-0.05, -0.05, 0.12, 0.02)])
+        assert levels(e, b)[0] == pytest.approx(0.02) and e.component(b, Hierarchy).floating
+
+
+def test_random_stacks_and_moves_never_make_a_cycle(eng):
+    rng = np.random.default_rng(0)
+    entries = []
+    for i in range(12):
+        y = 0.1 * (1 + i % 3)
+        entries.append([square(cx=rng.uniform(-0.1, 0.1), cz=rng.uniform(-0.1, 0.1), y=y + 0.1, half=0.05),
+                        down(0, 0, y + 0.1, y)])
+    ids = build(eng, *entries)
+    for k in range(30):
+        e = int(rng.choice(ids))
+        if eng.component(e, Primitive).alive:
+            move(eng, e, by=tuple(rng.uniform(-0.1, 0.1, 3)), yaw=float(rng.uniform(-1, 1)))
+        if k % 7 == 3:
+            press(eng, "undo")
+        no_cycles(eng)
+        for x, _ in eng.blocks():
+            h = eng.component(x, Hierarchy)
+            if h.parent is not None:
+                assert x in eng.component(h.parent, Hierarchy).children
+                assert eng.component(h.parent, Primitive).alive
