@@ -154,44 +154,54 @@ def _end_session(eng, args) -> None:
         save_scene(eng, args.save)
 
 
-def run_vr(args) -> int:
+def run_vr(args, openvr_module=None, leap_module=None) -> int:
     """The VR app: OpenVR head/controllers + Leap hands in, stereo frames to the compositor.
-    Written against pyopenvr's API; not run on hardware (none was available)."""
-    from buildingsketch.engine.input.vr import vr_unavailable_reason
+    Written against pyopenvr's API; not run on hardware (none was available). Anything missing
+    or failing at start-up (either library, the runtime, the service) is one line, exit 2."""
+    from buildingsketch.engine.input.openvr_input import DeviceStartError
+    from buildingsketch.engine.input.vr import start_vr
 
-    reason = vr_unavailable_reason()
-    if reason:
-        raise CLIError(reason)
-    return _vr_loop(args)  # pragma: no cover - needs a headset
+    eng = _open_engine(args)  # a bad --open scene fails first, before any device starts
+    try:
+        vr_in = start_vr(openvr_module, leap_module)  # OpenVR init (scene app) and the Leap connection
+    except DeviceStartError as e:
+        eng.close()
+        raise CLIError(str(e)) from None
+    return _vr_loop(args, eng, vr_in, vr_in.openvr.vr)  # pragma: no cover - needs a headset
 
 
-def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
+def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a headset
     import moderngl
     import numpy as np
-    import openvr
 
-    from buildingsketch.engine.input.leap import LeapSource
-    from buildingsketch.engine.input.openvr_input import OpenVRSource, hmd34_to_matrix
+    from buildingsketch.engine.input.openvr_input import error_text, hmd34_to_matrix
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.input.vr import VRInput
     from buildingsketch.engine.offscreen import Renderer
 
-    glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context
-    ctx = moderngl.create_context()
-    vr_in = VRInput(OpenVRSource(), LeapSource())
-    vr_in.start()  # OpenVR init (scene app) and the Leap connection
-    system = openvr.VRSystem()
-    w, h = system.getRecommendedRenderTargetSize()
-    renderer = Renderer((w, h), samples=4, ctx=ctx)
-    renderer.default_view = "camera"
-    # one texture per eye: the renderer draws each eye in turn and the result is copied out
-    eye_fbos = {eye: ctx.framebuffer(color_attachments=[ctx.texture((w, h), 4)])
-                for eye in (openvr.Eye_Left, openvr.Eye_Right)}
-    eng = _open_engine(args)
+    try:
+        glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context
+    except BaseException:
+        vr_in.stop()
+        eng.close()
+        raise
+    try:
+        ctx = moderngl.create_context()
+        system = openvr.VRSystem()
+        w, h = system.getRecommendedRenderTargetSize()
+        renderer = Renderer((w, h), samples=4, ctx=ctx)
+        renderer.default_view = "camera"
+        # one texture per eye: the renderer draws each eye in turn and the result is copied out
+        eye_fbos = {eye: ctx.framebuffer(color_attachments=[ctx.texture((w, h), 4)])
+                    for eye in (openvr.Eye_Left, openvr.Eye_Right)}
+        compositor = openvr.VRCompositor()
+    except Exception as e:  # OpenVRError subclasses (empty str()), moderngl errors
+        vr_in.stop()
+        eng.close()
+        glfw.terminate()
+        raise CLIError(f"VR could not start: {error_text(e)}") from None
     eng.renderer = renderer
     if getattr(args, "record", None):
         eng.start_recording(args.record)
-    compositor = openvr.VRCompositor()
     t0 = time.monotonic()
     last_t = -1.0
     try:
@@ -214,6 +224,8 @@ def _vr_loop(args) -> int:  # pragma: no cover - needs a headset
                 tex.eColorSpace = openvr.ColorSpace_Gamma
                 compositor.submit(eye, tex)
             glfw.poll_events()
+    except openvr.OpenVRError as e:  # the headset or SteamVR went away: the session is saved below
+        raise CLIError(f"VR session ended: {error_text(e)}") from None
     finally:
         vr_in.stop()
         _end_session(eng, args)

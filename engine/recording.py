@@ -7,7 +7,9 @@
 
 The writer flushes at least once a second, so a crash loses at most the last second. A file
 without a footer is a truncated recording: it replays up to its last whole frame, with a warning.
-Reading has size limits and only ever builds plain msgpack types (no ext types, no objects).
+Reading has size limits and only ever builds plain msgpack types (no ext types, no objects);
+the header, each frame and the footer are checked against engine/schemas.py before use, and
+`open_recording` streams the frames to a replay one at a time.
 """
 from __future__ import annotations
 
@@ -17,7 +19,9 @@ from dataclasses import dataclass, field
 from typing import Any, Iterator
 
 import msgpack
+import msgspec
 
+from buildingsketch.engine import schemas
 from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
@@ -90,65 +94,140 @@ def _unpacker() -> msgpack.Unpacker:
 
 def _objects(path: str, warnings: list[str]) -> Iterator[Any]:
     up = _unpacker()
+    end = 0  # where the last whole object ended (tell() moves into a cut-off one)
     with open(path, "rb") as f:
         while True:
             chunk = f.read(1 << 16)
             if not chunk:
                 break
-            up.feed(chunk)
+            try:
+                up.feed(chunk)
+            except msgpack.BufferFull:  # one record over the limit: no recorder writes those
+                warnings.append(f"a record at byte {up.tell()} is over {MAX_OBJECT >> 20} MiB; stopped there")
+                return
             while True:
                 try:
-                    yield up.unpack()
+                    obj = up.unpack()
                 except msgpack.OutOfData:
                     break
                 except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as e:
-                    warnings.append(f"corrupt data after byte {up.tell()}: {type(e).__name__}; stopped there")
+                    warnings.append(f"corrupt data after byte {end}: {type(e).__name__}; stopped there")
                     return
-    # bytes left in the buffer that never formed a whole object: a cut-off last record
-    if up.tell() < os.path.getsize(path):
-        warnings.append(f"file ends inside a record (at byte {up.tell()} of {os.path.getsize(path)})")
+                end = up.tell()
+                yield obj
+    # bytes left over that never formed a whole object: a cut-off last record
+    size = os.path.getsize(path)
+    if end < size:
+        warnings.append(f"file ends inside a record (at byte {end} of {size})")
 
 
-def read_recording(path, max_bytes: int = 2 << 30) -> Recording:
+class RecordingStream:
+    """An open recording whose frames are read while they are replayed, never all at once.
+
+    The start record (format, version, header with its config) is checked on open, against
+    engine/schemas.py. `frames()` yields each valid frame once; `footer` and `warnings` are
+    complete when it is exhausted (a truncated or corrupt tail ends the frames with a warning,
+    as a crash of the recorder leaves it)."""
+
+    def __init__(self, path: str, header: dict[str, Any], objs: Iterator[Any], warnings: list[str]):
+        self.path, self.header, self._objs, self.warnings = path, header, objs, warnings
+        self.footer: dict[str, Any] | None = None
+        self.count = 0  # frames yielded so far
+        self._started = False
+
+    @property
+    def digest(self) -> str | None:
+        return (self.footer or {}).get("digest")
+
+    def frames(self) -> Iterator[InputFrame]:
+        if self._started:
+            raise RuntimeError("a RecordingStream's frames can be read once")
+        self._started = True
+        last_t = None
+        done = False
+        for obj in self._objs:
+            if not (isinstance(obj, list) and len(obj) == 2 and obj[0] in ("F", "E")):
+                self.warnings.append(f"unexpected record after frame {self.count}; stopped there")
+                break
+            if obj[0] == "E":
+                self.footer = self._footer(obj[1])
+                done = True
+                break
+            try:
+                schemas.check_frame(obj[1])
+                fr = InputFrame.from_record(obj[1])
+            except msgspec.ValidationError as e:
+                self.warnings.append(f"bad frame {self.count}: {schemas.problem(e)}; stopped there")
+                break
+            except FrameError as e:
+                self.warnings.append(f"bad frame {self.count}: {e}; stopped there")
+                break
+            if last_t is not None and fr.t <= last_t:
+                self.warnings.append(f"frame {self.count} goes back in time; stopped there")
+                break
+            last_t = fr.t
+            self.count += 1
+            yield fr
+        self.close()
+        if not done:
+            self.warnings.append(f"recording is truncated: replaying its {self.count} whole frames")
+        elif self.footer.get("frames") != self.count:
+            self.warnings.append(f"footer says {self.footer.get('frames')} frames, file has {self.count}")
+
+    def _footer(self, d: Any) -> dict[str, Any]:
+        try:
+            msgspec.convert(d, schemas.RecordingFooter, strict=True)
+            return dict(d)  # as written: keys a newer writer adds are kept
+        except msgspec.ValidationError as e:
+            self.warnings.append(f"footer is malformed ({schemas.problem(e)}); ignored")
+            return {}
+
+    def close(self) -> None:
+        self._objs.close()  # closes the file, also when a replay stops half way
+
+    def __enter__(self) -> "RecordingStream":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def open_recording(path, max_bytes: int = 2 << 30) -> RecordingStream:
+    """Check a recording's start record and header; its frames are then read by `frames()`."""
     path = os.fspath(path)
     checked_size(path, max_bytes, "recordings", RecordingError)
     warnings: list[str] = []
     objs = _objects(path, warnings)
-    first = next(objs, None)
-    if not isinstance(first, dict) or first.get("format") != FORMAT:
-        raise RecordingError(f"{path}: not a buildingsketch recording")
-    version = first.get("version")
-    if (not isinstance(version, list) or len(version) != 2
-            or not all(isinstance(v, int) and not isinstance(v, bool) for v in version)):
-        raise RecordingError(f"{path}: recording has no valid format version")
-    if version[0] > VERSION[0]:
-        raise RecordingError(f"{path}: recording format {version[0]}.{version[1]} is newer than this engine reads "
-                             f"({VERSION[0]}.x); upgrade buildingsketch")
-    header = first.get("header")
-    if not isinstance(header, dict):
-        raise RecordingError(f"{path}: recording header is missing")
-    frames: list[InputFrame] = []
-    footer = None
-    last_t = None
-    for obj in objs:
-        if not (isinstance(obj, list) and len(obj) == 2 and obj[0] in ("F", "E")):
-            warnings.append(f"unexpected record after frame {len(frames)}; stopped there")
-            break
-        if obj[0] == "E":
-            footer = obj[1] if isinstance(obj[1], dict) else {}
-            break
+    try:
+        first = next(objs, None)
+        if not isinstance(first, dict) or first.get("format") != FORMAT:
+            raise RecordingError(f"{path}: not a buildingsketch recording")
+        version = first.get("version")
+        if (not isinstance(version, list) or len(version) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in version)):
+            raise RecordingError(f"{path}: recording has no valid format version")
+        if version[0] > VERSION[0]:
+            raise RecordingError(f"{path}: recording format {version[0]}.{version[1]} is newer than this engine reads "
+                                 f"({VERSION[0]}.x); upgrade buildingsketch")
+        header = first.get("header")
+        if not isinstance(header, dict):
+            raise RecordingError(f"{path}: recording header is missing")
         try:
-            fr = InputFrame.from_record(obj[1])
-        except FrameError as e:
-            warnings.append(f"bad frame {len(frames)}: {e}; stopped there")
-            break
-        if last_t is not None and fr.t <= last_t:
-            warnings.append(f"frame {len(frames)} goes back in time; stopped there")
-            break
-        last_t = fr.t
-        frames.append(fr)
-    if footer is None:
-        warnings.append(f"recording is truncated: replaying its {len(frames)} whole frames")
-    elif footer.get("frames") != len(frames):
-        warnings.append(f"footer says {footer.get('frames')} frames, file has {len(frames)}")
-    return Recording(header, frames, footer, warnings)
+            msgspec.convert(header, schemas.RecordingHeader, strict=True)
+        except msgspec.ValidationError as e:
+            raise RecordingError(f"{path}: {schemas.problem(e, 'header')}") from None
+        try:
+            header = {**header, "config": schemas.validate_config(header.get("config"))}
+        except msgspec.ValidationError as e:
+            raise RecordingError(f"{path}: {schemas.problem(e, 'header.config')}") from None
+    except BaseException:
+        objs.close()
+        raise
+    return RecordingStream(path, header, objs, warnings)
+
+
+def read_recording(path, max_bytes: int = 2 << 30) -> Recording:
+    """The whole recording in memory (tools and tests; replay streams with open_recording)."""
+    with open_recording(path, max_bytes) as rec:
+        frames = list(rec.frames())
+    return Recording(rec.header, frames, rec.footer, rec.warnings)

@@ -1,18 +1,20 @@
 """Headless runs: replay a recording or hand-frame file, build a model from a sketch file."""
 from __future__ import annotations
 
-import json
 import os
+import re
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 
+from buildingsketch.engine import schemas
 from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
-from buildingsketch.engine.recording import read_recording
-from buildingsketch.engine.world import Engine
+from buildingsketch.engine.recording import open_recording
+from buildingsketch.engine.world import Engine, library_versions
 
 MAX_SKETCH_FILE = 64 << 20
 
@@ -23,6 +25,7 @@ class RunResult:
     warnings: list[str] = field(default_factory=list)
     recorded_digest: str | None = None
     recorded_blocks: int | None = None  # blocks the recording's footer says it built
+    same_libraries: bool = True  # the libraries that shape results are the recorded versions
 
     def failures(self, expect_digest: bool = False) -> list[str]:
         """Why this run did not do what it should, one line each (empty when it did)."""
@@ -33,7 +36,8 @@ class RunResult:
         built = len(self.engine.blocks())
         if self.recorded_blocks is not None and built < self.recorded_blocks:
             out.append(f"built {built} of the {self.recorded_blocks} blocks the recording says it should")
-        if expect_digest and self.recorded_digest and self.recorded_digest != self.engine.digest():
+        if (expect_digest and self.same_libraries and self.recorded_digest
+                and self.recorded_digest != self.engine.digest()):
             out.append(f"digest {self.engine.digest()[:16]}... differs from the recorded {self.recorded_digest[:16]}...")
         return out
 
@@ -48,61 +52,94 @@ def replay(path, config: Config | None = None, registry=None, recognizer=None) -
         eng = Engine(config or Config(), registry=registry, recognizer=recognizer)
         eng.run(frames)
         return RunResult(eng)
-    rec = read_recording(path)
-    cfg = config or Config.from_dict(rec.header.get("config"))
-    eng = Engine(cfg, registry=registry, recognizer=recognizer)
-    warnings = list(rec.warnings)
-    want_plugins = rec.header.get("plugins") or {}
-    have = eng.registry.versions()
-    for name, ver in sorted(want_plugins.items()):
-        if have.get(name) != ver:
-            warnings.append(f"recorded with plug-in {name} {ver}, replaying with {have.get(name, 'none')}")
-    want_models = rec.header.get("models") or {}
-    if want_models and "error" not in want_models:
-        try:
-            have_models = eng.recognizer.model_hashes()
-        except Exception as e:
-            have_models = {"error": str(e)}
-        for name, h in sorted(want_models.items()):
-            if have_models.get(name) != h:
-                warnings.append(f"recorded with model {name} {str(h)[:12]}, replaying with "
-                                f"{str(have_models.get(name, 'none'))[:12]}: results may differ")
-    eng.run(rec.frames)
+    # frames are streamed into the engine as they are read; the reader's warnings (a truncated
+    # tail, a bad frame) are complete once they run out, and come first as before
+    rec = open_recording(path)
+    with rec:
+        cfg = config or Config.from_dict(rec.header.get("config"))
+        eng = Engine(cfg, registry=registry, recognizer=recognizer)
+        warnings = []
+        want_plugins = rec.header.get("plugins") or {}
+        have = eng.registry.versions()
+        for name, ver in sorted(want_plugins.items()):
+            if have.get(name) != ver:
+                warnings.append(f"recorded with plug-in {name} {ver}, replaying with {have.get(name, 'none')}")
+        want_models = rec.header.get("models") or {}
+        if want_models and "error" not in want_models:
+            try:
+                have_models = eng.recognizer.model_hashes()
+            except Exception as e:
+                have_models = {"error": str(e)}
+            for name, h in sorted(want_models.items()):
+                if have_models.get(name) != h:
+                    warnings.append(f"recorded with model {name} {str(h)[:12]}, replaying with "
+                                    f"{str(have_models.get(name, 'none'))[:12]}: results may differ")
+        libs_same = True
+        want_libs = rec.header.get("libraries")
+        if isinstance(want_libs, dict):
+            have_libs = library_versions()
+            for name, ver in sorted(want_libs.items()):
+                if have_libs.get(name) != ver:
+                    libs_same = False
+                    warnings.append(f"recorded with {name} {ver}, replaying with {have_libs.get(name, 'none')}: "
+                                    f"geometry and digest may differ")
+        eng.run(rec.frames())
+    warnings = rec.warnings + warnings
     blocks = (rec.footer or {}).get("blocks")
-    return RunResult(eng, warnings, rec.digest, blocks if isinstance(blocks, int) and not isinstance(blocks, bool) else None)
+    return RunResult(eng, warnings, rec.digest, blocks if isinstance(blocks, int) and not isinstance(blocks, bool) else None,
+                     libs_same)
 
 
 def _parse_sketch(path: str) -> list[dict]:
+    """The entries of a sketch file (interfaces.md), checked against schemas.SketchDoc: a strokes
+    entry -> {"strokes": [float32 (N, 3)], "appearance": dict | None}; an action entry ->
+    {"action": name, and its "block", "by", "yaw_deg" or "appearance"}."""
     checked_size(path, MAX_SKETCH_FILE, "sketch files", InputFileError)
     try:
         with open(path, "rb") as f:
-            doc = json.loads(f.read())
+            data = f.read()
     except OSError as e:
         raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise InputFileError(f"{path}: not JSON ({getattr(e, 'msg', e)})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("blocks"), list):
-        raise InputFileError(f"{path}: expected an object with a 'blocks' list")
+    try:
+        doc = schemas.SKETCH_DECODER.decode(data)
+    except RecursionError:
+        raise InputFileError(f"{path}: {schemas.NESTED}") from None
+    except msgspec.ValidationError as e:
+        if " - at " not in str(e) or str(e).endswith("- at `$.blocks`"):  # the document's own shape
+            raise InputFileError(f"{path}: expected an object with a 'blocks' list") from None
+        why = schemas.problem(e)
+        m = re.match(r"(blocks\[\d+\]\.strokes\[\d+\])\S*: (.*)", why)
+        if m:  # the same wording for any flaw inside one stroke
+            why = f"{m.group(1)} is not a list of [x, y, z] points ({why})"
+        raise InputFileError(f"{path}: {why}") from None
+    except msgspec.DecodeError as e:
+        raise InputFileError(f"{path}: not JSON ({_json_problem(data, str(e))})") from None
     entries = []
-    for i, b in enumerate(doc["blocks"]):
-        if not isinstance(b, dict) or not isinstance(b.get("strokes"), list) or not b["strokes"]:
-            raise InputFileError(f"{path}: blocks[{i}] needs a non-empty 'strokes' list")
-        strokes = []
-        for j, st in enumerate(b["strokes"]):
-            try:
-                a = np.asarray(st, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] is not a list of [x, y, z] points") from None
-            if a.ndim != 2 or a.shape[1] != 3 or len(a) == 0:
-                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] is not a list of [x, y, z] points")
-            if not np.isfinite(a).all():
-                raise InputFileError(f"{path}: blocks[{i}].strokes[{j}] has NaN or infinite coordinates")
-            strokes.append(a.astype(np.float32))
-        app = b.get("appearance")
-        if app is not None and not isinstance(app, dict):
-            raise InputFileError(f"{path}: blocks[{i}].appearance must be an object")
-        entries.append({"strokes": strokes, "appearance": app})
+    for i, b in enumerate(doc.blocks):
+        why = schemas.sketch_entry_problem(i, b)
+        if why:
+            raise InputFileError(f"{path}: {why}")
+        app = msgspec.to_builtins(b.appearance) if b.appearance is not None else None
+        if b.action is None:
+            entries.append({"strokes": [np.asarray(st, dtype=np.float32) for st in b.strokes], "appearance": app})
+            continue
+        entry: dict = {"action": b.action}
+        for k, v in (("block", b.block), ("by", b.by), ("yaw_deg", b.yaw_deg), ("appearance", app)):
+            if v is not None:
+                entry[k] = list(v) if k == "by" else v
+        entries.append(entry)
     return entries
+
+
+def _json_problem(data: bytes, msg: str) -> str:
+    """msgspec's "JSON is malformed: invalid character (byte 29)", saying NaN where it is one
+    (Python writes NaN into JSON; JSON has none)."""
+    m = re.search(r"\(byte (\d+)\)", msg)
+    if m:
+        at = data[int(m.group(1)):int(m.group(1)) + 9]
+        if at.startswith((b"NaN", b"Infinity", b"-Infinity")):
+            return f"NaN or infinite number at byte {m.group(1)}; coordinates must be finite"
+    return msg
 
 
 def sketch(path, config: Config | None = None, registry=None, recognizer=None) -> RunResult:

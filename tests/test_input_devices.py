@@ -370,3 +370,73 @@ def test_leap_module_name_does_not_shadow_the_bindings():
     # engine/input/leap.py must import the top-level `leap`, never itself
     assert leap_mod.__name__ == "buildingsketch.engine.input.leap"
     assert "leap" not in sys.modules or sys.modules["leap"] is not leap_mod
+
+
+# -- `buildingsketch vr` start-up errors: one line, exit 2 -------------------------------------
+def _vr_cli(monkeypatch, capsys, openvr_module, leap_module, *extra):
+    from buildingsketch.engine.cli import main
+    from buildingsketch.engine.input import vr as vr_mod
+
+    monkeypatch.setattr(vr_mod, "load_openvr", lambda: (openvr_module, None if openvr_module else "no pyopenvr"))
+    if leap_module is not None:
+        monkeypatch.setattr(vr_mod, "load_leap", lambda: (leap_module, None))
+    rc = main(["vr", *extra])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert err.count("\n") == 1 and err.startswith("buildingsketch: error: ") and "Traceback" not in err
+    return err
+
+
+def test_vr_openvr_init_error_with_empty_str_is_one_line(monkeypatch, capsys):
+    vr = fake_openvr(init_error=lambda m: m.InitError_Init_HmdNotFound(108))
+    err = _vr_cli(monkeypatch, capsys, vr, fake_leap())
+    assert "OpenVR could not start: InitError_Init_HmdNotFound (error 108)" in err and "SteamVR" in err
+
+
+def test_vr_openvr_runtime_check_raising_is_one_line(monkeypatch, capsys):
+    vr = fake_openvr()
+
+    def boom():
+        raise vr.InitError_Init_PathRegistryNotFound(110, "line one\nline two")
+
+    vr.isHmdPresent = boom
+    err = _vr_cli(monkeypatch, capsys, vr, fake_leap())
+    assert "InitError_Init_PathRegistryNotFound (error 110): line one line two" in err
+
+
+def test_vr_leap_connect_failure_is_one_line_and_stops_openvr(monkeypatch, capsys):
+    vr, leap = fake_openvr(), fake_leap()
+
+    def connect(self, auto_poll=True, timeout=10):
+        raise Exception()  # what the bindings raise without a running tracking service
+
+    monkeypatch.setattr(leap.Connection, "connect", connect)
+    err = _vr_cli(monkeypatch, capsys, vr, leap)
+    assert "Ultraleap hand tracking could not start (Exception)" in err and "Tracking Service" in err
+    assert vr.state == {"init": 1, "shutdown": 1}  # OpenVR is not left running
+
+
+def test_vr_leap_import_raising_a_plain_exception_is_one_line(monkeypatch, capsys):
+    class Raiser:
+        def find_spec(self, name, path=None, target=None):
+            if name == "leap":
+                raise Exception("Error: Unable to find leapc_cffi dir")
+            return None
+
+    monkeypatch.delitem(sys.modules, "leap", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [Raiser()] + sys.meta_path)
+    err = _vr_cli(monkeypatch, capsys, fake_openvr(), None)
+    assert "Ultraleap bindings not importable (Exception: Error: Unable to find leapc_cffi dir)" in err
+
+
+def test_vr_without_pyopenvr_is_one_line(monkeypatch, capsys):
+    err = _vr_cli(monkeypatch, capsys, None, fake_leap())
+    assert "VR unavailable" in err
+
+
+def test_vr_with_a_bad_scene_fails_before_any_device_starts(monkeypatch, capsys, tmp_path):
+    bad = tmp_path / "bad.bsscene"
+    bad.write_bytes(b"\x93\x01\x02")
+    vr = fake_openvr()
+    err = _vr_cli(monkeypatch, capsys, vr, fake_leap(), "--open", str(bad))
+    assert str(bad) in err and vr.state["init"] == 0

@@ -120,3 +120,48 @@ def test_missing_file_error(tmp_path):
     with pytest.raises(RecordingError) as ei:
         read_recording(tmp_path / "nope.bsrec")
     assert "nope.bsrec" in str(ei.value)
+
+
+def test_replay_streams_frames_into_the_engine_as_they_are_read(make_engine, toy_registry, tmp_path, monkeypatch):
+    from buildingsketch.engine import runner
+    from buildingsketch.engine.world import Engine
+
+    path = tmp_path / "s.bsrec"
+    _, sc = record(make_engine, path, n_blocks=1)
+    streams, read_at_step = [], []
+    real_open, real_step = runner.open_recording, Engine.step
+
+    def spy_open(p, *a, **kw):
+        streams.append(real_open(p, *a, **kw))
+        return streams[-1]
+
+    def spy_step(self, frame):
+        read_at_step.append(streams[-1].count)  # frames the reader had produced when this one ran
+        return real_step(self, frame)
+
+    monkeypatch.setattr(runner, "open_recording", spy_open)
+    monkeypatch.setattr(runner, "read_recording", None, raising=False)  # replay must not load it whole
+    monkeypatch.setattr(Engine, "step", spy_step)
+    res = replay(path, registry=toy_registry, recognizer=ToyRecognizer())
+    try:
+        assert read_at_step == list(range(1, len(sc.frames) + 1))  # one frame read per step, never ahead
+        assert res.warnings == [] and res.recorded_digest == res.engine.digest()
+    finally:
+        res.engine.close()
+
+
+def test_truncated_stream_warnings_are_complete_after_the_replay(make_engine, toy_registry, tmp_path):
+    path = tmp_path / "s.bsrec"
+    record(make_engine, path, n_blocks=1)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.bsrec"
+    cut.write_bytes(data[: len(data) - 7])  # the footer and part of the last frame gone
+    whole = read_recording(cut)
+    res = replay(cut, registry=toy_registry, recognizer=ToyRecognizer())
+    try:
+        assert res.engine.session.frame_index + 1 == len(whole.frames)
+        assert res.warnings[:len(whole.warnings)] == whole.warnings
+        assert any("file ends inside a record" in w for w in res.warnings)
+        assert any(f"replaying its {len(whole.frames)} whole frames" in w for w in res.warnings)
+    finally:
+        res.engine.close()

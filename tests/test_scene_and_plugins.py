@@ -68,7 +68,7 @@ def test_bad_scene_files(tmp_path, toy_registry):
     p.write_bytes(msgpack.packb({"format": "buildingsketch-scene", "version": [1, 0], "strokes": [{"bad": 1}]}))
     with pytest.raises(SceneError) as ei:
         load_scene(p, registry=toy_registry)
-    assert "malformed" in str(ei.value)
+    assert "strokes[0]: object missing required field id" in str(ei.value)
 
 
 class FakeDist:

@@ -1,7 +1,11 @@
 """Hand-frame files (`.jsonl`, one frame per line; interfaces.md) -> InputFrames.
 
-Limits: 64 MiB per file, 1 MiB per line. Errors name the file and line and say what is wrong.
-Blank lines are skipped. Times must increase.
+Limits: 64 MiB per file, 1 MiB per line. Each line is checked against engine/schemas.py's
+FrameSchema (types, sizes) before it becomes a frame. Errors name the file and line and say what
+is wrong. Blank lines are skipped. Times must increase.
+
+Lines are parsed with the standard json module, which (unlike strict JSON) accepts NaN: trackers
+write it for lost joints, and the input system treats those as dropouts.
 """
 from __future__ import annotations
 
@@ -9,6 +13,9 @@ import json
 import os
 from typing import Iterator
 
+import msgspec
+
+from buildingsketch.engine import schemas
 from buildingsketch.engine.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
@@ -32,13 +39,20 @@ def read_handframes(path) -> Iterator[InputFrame]:
                 continue
             try:
                 d = json.loads(line)
+                schemas.check_frame(d)
                 frame = InputFrame.from_record(d)
             except UnicodeDecodeError:
                 raise InputFileError(f"{path}:{n}: not UTF-8 text") from None
             except json.JSONDecodeError as e:
                 raise InputFileError(f"{path}:{n}: not JSON ({e.msg})") from None
+            except RecursionError:
+                raise InputFileError(f"{path}:{n}: {schemas.NESTED}") from None
+            except msgspec.ValidationError as e:
+                raise InputFileError(f"{path}:{n}: {schemas.problem(e)}") from None
             except FrameError as e:
                 raise InputFileError(f"{path}:{n}: {e}") from None
+            except ValueError as e:  # e.g. an integer over Python's 4300-digit limit
+                raise InputFileError(f"{path}:{n}: not JSON ({e})") from None
             if last_t is not None and frame.t <= last_t:
                 raise InputFileError(f"{path}:{n}: time {frame.t} does not increase (previous {last_t})")
             last_t = frame.t

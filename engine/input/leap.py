@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from buildingsketch.engine.input.frames import Hand
+from buildingsketch.engine.input.openvr_input import DeviceStartError
 from buildingsketch.engine.input.poses import as_matrix, pose_to_matrix, transform_point
 
 log = logging.getLogger("buildingsketch.input.leap")
@@ -175,12 +176,19 @@ class LeapSource:
         if self.leap is None:
             self.leap, reason = load_leap()
             if self.leap is None:
-                raise RuntimeError(reason)
+                raise DeviceStartError(reason)
         leap = self.leap
-        self.connection = leap.Connection()
-        self.connection.add_listener(self.make_listener())
-        self.connection.connect()
-        mode = getattr(leap.TrackingMode, "HMD" if self.mode == "hmd" else "Desktop", None)
+        try:
+            connection = leap.Connection()
+            connection.add_listener(self.make_listener())
+            connection.connect()
+        except Exception as e:  # the bindings raise plain Exceptions (no service, no device)
+            msg = " ".join(str(e).split())
+            raise DeviceStartError(f"Ultraleap hand tracking could not start ({type(e).__name__}"
+                                   f"{': ' + msg if msg else ''}); is the Ultraleap Tracking Service running? "
+                                   f"{INSTALL_HINT}") from None
+        self.connection = connection
+        mode = getattr(getattr(leap, "TrackingMode", None), "HMD" if self.mode == "hmd" else "Desktop", None)
         if mode is not None:
             try:
                 self.connection.set_tracking_mode(mode)

@@ -29,6 +29,11 @@ BUTTONS = (("menu", "k_EButton_ApplicationMenu"), ("grip", "k_EButton_Grip"), ("
            ("touchpad", "k_EButton_SteamVR_Touchpad"), ("trigger", "k_EButton_SteamVR_Trigger"))
 
 
+class DeviceStartError(RuntimeError):
+    """A VR device or its runtime cannot start: one user-facing line (`buildingsketch vr`
+    prints it and exits with status 2)."""
+
+
 def load_openvr() -> tuple[Any, str | None]:
     try:
         import openvr  # noqa: PLC0415
@@ -39,7 +44,7 @@ def load_openvr() -> tuple[Any, str | None]:
 
 def error_text(e: BaseException) -> str:
     """One line for an OpenVR error, whose str() is often empty."""
-    msg = str(e).strip()
+    msg = " ".join(str(e).split())  # one line, whatever the library put in it
     name = type(e).__name__
     val = getattr(e, "error_value", None)
     code = f" (error {int(val)})" if isinstance(val, (int, np.integer)) or (val is not None and str(val).isdigit()) else ""
@@ -76,7 +81,7 @@ def hmd34_to_matrix(m) -> np.ndarray:
 
 
 class OpenVRSource:
-    """`start()` (raises RuntimeError with one line if there is no runtime), `poll()` per frame."""
+    """`start()` (raises DeviceStartError with one line if there is no runtime), `poll()` per frame."""
 
     def __init__(self, openvr_module=None, workspace=None, app_type: str = "scene"):
         self.vr = openvr_module
@@ -89,15 +94,15 @@ class OpenVRSource:
         if self.vr is None:
             self.vr, reason = load_openvr()
             if self.vr is None:
-                raise RuntimeError(reason)
+                raise DeviceStartError(reason)
         vr = self.vr
         kind = {"scene": "VRApplication_Scene", "other": "VRApplication_Other",
                 "background": "VRApplication_Background"}[self.app_type]
         try:
             with quiet_stderr():
                 self.system = vr.init(getattr(vr, kind))
-        except vr.OpenVRError as e:
-            raise RuntimeError(f"OpenVR could not start: {error_text(e)}; {INSTALL_HINT}") from None
+        except Exception as e:  # OpenVRError subclasses, or a broken binding: one line either way
+            raise DeviceStartError(f"OpenVR could not start: {error_text(e)}; {INSTALL_HINT}") from None
 
     def stop(self) -> None:
         if self.system is not None:

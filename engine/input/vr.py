@@ -10,7 +10,8 @@ from __future__ import annotations
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.leap import LeapSource, load_leap
 from buildingsketch.engine.input.openvr_input import INSTALL_HINT as OPENVR_HINT
-from buildingsketch.engine.input.openvr_input import OpenVRSource, error_text, load_openvr, quiet_stderr
+from buildingsketch.engine.input.openvr_input import (DeviceStartError, OpenVRSource, error_text, load_openvr,
+                                                      quiet_stderr)
 
 
 def vr_unavailable_reason(openvr_module=None, leap_module=None, need_leap: bool = True) -> str | None:
@@ -46,6 +47,23 @@ def vr_unavailable_reason(openvr_module=None, leap_module=None, need_leap: bool 
     return "VR unavailable: " + " | ".join(missing)
 
 
+def start_vr(openvr_module=None, leap_module=None) -> "VRInput":
+    """A started VRInput for `buildingsketch vr`, or DeviceStartError: what is missing (as
+    vr_unavailable_reason says it) or what failed when starting it, in one line."""
+    vr, leap = openvr_module, leap_module
+    if vr is None:
+        vr, _ = load_openvr()
+    if leap is None:
+        leap, _ = load_leap()
+    # with a module missing, vr_unavailable_reason loads it again and says why it is not there
+    reason = vr_unavailable_reason(vr, leap)
+    if reason or vr is None or leap is None:
+        raise DeviceStartError(reason or "VR unavailable")
+    vin = VRInput(OpenVRSource(vr), LeapSource(leap))
+    vin.start()
+    return vin
+
+
 class VRInput:
     """OpenVR + Leap adapters producing InputFrames. `start()`, `frame(t)` per tick, `stop()`."""
 
@@ -54,9 +72,14 @@ class VRInput:
         self.leap = leap_source
 
     def start(self) -> None:
+        """Both devices running, or DeviceStartError (one line) with neither left running."""
         self.openvr.start()
         if self.leap is not None:
-            self.leap.start()
+            try:
+                self.leap.start()
+            except BaseException:
+                self.openvr.stop()
+                raise
 
     def stop(self) -> None:
         if self.leap is not None:
