@@ -139,6 +139,29 @@ def live_generate_stall(quick: bool) -> tuple[float, float]:
     return max(times), sum(t > 1000.0 / 90.0 for t in times), len(times), n
 
 
+def move_release_cost(n_blocks: int, n_moves: int) -> tuple[float, float, int]:
+    """CPU time of the frame that releases a move (support, snapping and hierarchy update) in a
+    scene of n_blocks cuboids: p50 and max over n_moves moves (ms), and the blocks built."""
+    from buildingsketch.engine.actions import move_block
+    from buildingsketch.engine.input.frames import InputFrame
+
+    eng = populated_engine(n_blocks)
+    try:
+        ids = [e for e, _ in eng.blocks()]
+        rng = np.random.default_rng(0)
+        times = []
+        for k in range(n_moves):
+            e = ids[int(rng.integers(len(ids)))]
+            move_block(eng, e, by=(float(rng.uniform(-0.02, 0.02)), 0.0, float(rng.uniform(-0.02, 0.02))),
+                       yaw=float(rng.uniform(-0.2, 0.2)))
+            t0 = time.thread_time()
+            eng.step(InputFrame(t=eng.session.frame.t + 1 / 90))
+            times.append((time.thread_time() - t0) * 1000.0)
+        return float(np.median(times)), float(max(times)), len(ids)
+    finally:
+        eng.close()
+
+
 def run(quick: bool = False) -> list[dict]:
     rows = []
     n_frames = 200 if quick else 1000
@@ -158,6 +181,9 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_row(f"idle frame, {n} blocks, p99", p99, "ms"))
         if n:
             rows.append(_row(f"idle frame, {n} blocks / empty (p50)", p50 / base, "x", "<= 1.2" if n == 1000 else ""))
+    p50, worst_move, nb = move_release_cost(100 if quick else 500, 10 if quick else 40)
+    rows.append(_row(f"move release frame (support, snapping, hierarchy), {nb} blocks, CPU p50", p50, "ms", "<= 2"))
+    rows.append(_row(f"move release frame, {nb} blocks, CPU max", worst_move, "ms", "info"))
     worst, over, total, n = live_generate_stall(quick)
     rows.append(_row(f"live at 90 Hz, {n} Generate presses: slowest frame", worst, "ms", "info"))
     rows.append(_row(f"live at 90 Hz, {n} Generate presses: frames over 11.1 ms (of {total})", over, "frames", "0"))

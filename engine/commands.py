@@ -171,6 +171,30 @@ class SetAppearance(Command):
         engine.session.appearance = Appearance(**self.before.as_dict())
 
 
+@dataclass
+class RestyleBlock(Command):
+    """A block regenerated with another appearance (Apply): swaps the generated geometry and
+    parameters; the pose and the hierarchy stay."""
+
+    block: int
+    before: dict
+    after: dict
+    name: str = "apply appearance"
+
+    def _apply(self, engine, state):
+        p = esper.component_for_entity(self.block, Primitive)
+        for k, v in state.items():
+            setattr(p, k, v)
+        p.dirty = True
+        engine.session.dirty_blocks.append(self.block)
+
+    def do(self, engine):
+        self._apply(engine, self.after)
+
+    def undo(self, engine):
+        self._apply(engine, self.before)
+
+
 class CommandStack:
     def __init__(self, engine, limit: int = 1000):
         self.engine = engine

@@ -56,6 +56,8 @@ class Session:
     rejected: list[Rejection] = field(default_factory=list)
     # for the snapping system: blocks just generated, and released moves (root, poses before)
     snap_new: list[int] = field(default_factory=list)
+    # Apply (appearance panel) or a scripted appearance action: (block, Appearance, entry)
+    restyle_requests: list[Any] = field(default_factory=list)
     move_releases: list[Any] = field(default_factory=list)
     plugin_errors: list[str] = field(default_factory=list)  # generator bugs this session, one line each
     live_prediction: Any = None  # the last `recognized` Prediction while drawing

@@ -17,7 +17,7 @@ import esper
 import numpy as np
 
 from buildingsketch.components import Hierarchy, Primitive, Rejection, Stroke, Transform
-from buildingsketch.engine.commands import GenerateBlock
+from buildingsketch.engine.commands import GenerateBlock, RestyleBlock
 from buildingsketch.engine.placement import placed_footprint, placed_levels
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, PluginError, Rejected
 from buildingsketch.engine.session import GenerateRequest
@@ -63,6 +63,8 @@ class GenerationSystem(System):
         s = self.session
         while s.generate_requests:
             self._submit(s.generate_requests.pop(0))
+        while s.restyle_requests:
+            self._restyle(*s.restyle_requests.pop(0))
         due = s.frame_index - self.engine.config.generation_latency_frames
         while s.in_flight and s.in_flight[0][2] <= due:
             self._apply(*s.in_flight.pop(0)[:2])
@@ -105,10 +107,12 @@ class GenerationSystem(System):
             if "error" in req.scores:
                 self._reject(req, str(req.scores["error"]), "unrecognized")
             else:
-                best = sorted(req.scores.items(), key=lambda kv: (-kv[1], kv[0]))[:2]
-                near = ", ".join(f"{k} {v:.2f}" for k, v in best) or "none"
-                why = f"{req.hint}; " if req.hint else ""
-                self._reject(req, f"unrecognized strokes ({why}closest: {near})", "unrecognized")
+                if req.hint:  # the recognizer's own words: the closest types and what was missing
+                    self._reject(req, f"unrecognized strokes: {req.hint}", "unrecognized")
+                else:
+                    best = sorted(req.scores.items(), key=lambda kv: (-kv[1], kv[0]))[:2]
+                    near = ", ".join(f"{k} {v:.2f}" for k, v in best) or "none"
+                    self._reject(req, f"unrecognized strokes (closest: {near})", "unrecognized")
             return
         if req.label not in self.engine.registry:
             self._reject(req, f"no plug-in provides block type {req.label!r}")
@@ -131,6 +135,40 @@ class GenerationSystem(System):
             fut = Future()
             fut.set_result(run_generator(bt, ctx))
         s.in_flight.append((req, fut, s.frame_index))
+
+    def _restyle(self, block: int, appearance, entry: int) -> None:
+        """Regenerate a block from its own strokes with another appearance, now (the user is
+        waiting on Apply), as one undoable command; a failure keeps the block as it was."""
+        p = esper.component_for_entity(block, Primitive)
+        if not p.alive or p.block_type not in self.engine.registry:
+            self._reject_restyle(entry, f"block {block} cannot be restyled (deleted or its plug-in is missing)")
+            return
+        strokes = [esper.component_for_entity(e, Stroke) for e in p.stroke_ids]
+        rec = self.engine._recognizer
+        ctx = GenerateContext(
+            strokes=[st.points.copy() for st in strokes], raw_strokes=[st.raw.copy() for st in strokes],
+            appearance=appearance.as_dict(), blocks=tuple(b for b in self.block_infos() if b.id != block),
+            model_scale=self.engine.config.model_scale,
+            rng=np.random.default_rng([self.engine.config.seed, p.entry]), segment=getattr(rec, "segment", None))
+        status, out, ms = run_generator(self.engine.registry[p.block_type], ctx)
+        if status != "ok":
+            if status == "error":
+                self.engine.events.emit("plugin_error", out)
+                self.session.plugin_errors.append(str(out))
+            self._reject_restyle(entry, f"{p.block_type}: {out}", "plugin_error" if status == "error" else "rejected")
+            return
+        keys = ("params", "mesh", "footprint", "base_y", "top_y", "appearance")
+        before = {k: getattr(p, k) for k in keys}
+        after = {"params": out.params, "mesh": out.mesh, "footprint": np.asarray(out.footprint, dtype=np.float64),
+                 "base_y": float(out.base_y), "top_y": float(out.top_y), "appearance": appearance}
+        self.engine.commands.push(RestyleBlock(block, before, after))
+        self.session.say(f"applied {appearance.wall} / {appearance.window} / {appearance.floor_height:g} m to block {block}")
+
+    def _reject_restyle(self, entry: int, reason: str, kind: str = "rejected") -> None:
+        r = Rejection(entry, reason, (), kind)
+        self.session.rejected.append(r)
+        self.session.say(reason)
+        self.engine.events.emit("block_rejected", r)
 
     def _apply(self, req: GenerateRequest, fut: Future) -> None:
         status, out, ms = fut.result()

@@ -251,3 +251,33 @@ def test_random_stacks_and_moves_never_make_a_cycle(eng):
             if h.parent is not None:
                 assert x in eng.component(h.parent, Hierarchy).children
                 assert eng.component(h.parent, Primitive).alive
+
+
+def test_apply_appearance_regenerates_one_block_as_one_undoable_command():
+    """The real cuboid plug-in: Apply another window type and wall to one block, then undo."""
+    from buildingsketch.engine.actions import restyle_block
+    from buildingsketch.engine.bench import template_strokes
+    from conftest import ToyRecognizer  # noqa: F401  (the real recognizer is not needed here)
+
+    class Cuboids:
+        segment = None
+
+        def predict(self, strokes):
+            from conftest import Prediction
+
+            return Prediction("cuboid", 0.99, {"cuboid": 0.99})
+
+        def model_hashes(self):
+            return {}
+
+    with Engine(Config(generation_worker=False), recognizer=Cuboids()) as e:
+        (b,) = build(e, template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.12, top=0.2, outline_only=True))
+        p = e.component(b, Primitive)
+        tris, wall = p.mesh.triangle_count, p.appearance.wall
+        restyle_block(e, b, {"window": "none", "wall": "glass"}, entry=2)
+        press(e, "draw")
+        p = e.component(b, Primitive)
+        assert p.appearance.wall == "glass" and p.appearance.window == "none" and p.mesh.triangle_count != tris
+        press(e, "undo")
+        p = e.component(b, Primitive)
+        assert p.appearance.wall == wall and p.mesh.triangle_count == tris

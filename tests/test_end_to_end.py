@@ -144,6 +144,6 @@ def test_a_session_with_a_bad_entry_in_the_middle_builds_everything_else():
         eng.run(sc.frames)
         assert [p.block_type for _, p in eng.blocks()] == ["cuboid", "cylinder", "freeform", "cuboid"]
         assert [(r.entry, r.kind) for r in eng.session.rejected] == [(2, "unrecognized")]
-        assert "closest:" in eng.session.rejected[0].reason
+        assert "closest" in eng.session.rejected[0].reason
         (sid,) = eng.session.rejected[0].stroke_ids
         assert eng.component(sid, Stroke).rejected
