@@ -73,6 +73,12 @@ def _summary(engine, out: str, missing: list[str], extra: list[str] = ()) -> Non
     for e, p in blocks:
         print(f"  #{e} {p.block_type:<9} conf {p.confidence:.2f}  {p.mesh.triangle_count:>6} tris  "
               f"recognize {p.timings_ms.get('recognition', 0):.2f} ms  generate {p.timings_ms.get('generation', 0):.1f} ms")
+    from buildingsketch.engine.report import build_report
+
+    tot = build_report(engine)["totals"]
+    floors = ", ".join(f"{t['floors']}" for t in tot["per_tree"] if t["masses"])
+    print(f"  massing: {tot['trees']} building(s), floors {floors or '-'}, gross floor area "
+          f"{tot['gross_floor_area_m2']:,.0f} m² (model scale 1:{engine.config.model_scale:g})")
     for r in engine.session.rejected:
         print(f"  rejected Generate #{r.entry}: {r.reason}")
     for w in extra:

@@ -5,6 +5,7 @@ import json
 
 import esper
 import numpy as np
+import shapely
 
 from buildingsketch.components import Hierarchy, Transform
 from buildingsketch.engine.atomic import write_atomic
@@ -22,6 +23,45 @@ def _ccw(fp: np.ndarray) -> np.ndarray:
 
 def _r(v: float) -> float:
     return round(float(v), 6)
+
+
+def massing(p, footprint: np.ndarray, base: float, top: float, scale: float) -> dict:
+    """Floors, height and gross floor area of a mass in real-world units (model scale): every
+    floor counted with the area of the block's base outline."""
+    floors = p.params.get("floors") if isinstance(p.params, dict) else None
+    floors = int(floors) if isinstance(floors, (int, float)) and not isinstance(floors, bool) else 1
+    area_m2 = abs(shapely.Polygon(footprint).area) * scale * scale if len(footprint) >= 3 else 0.0
+    return {"floors": floors, "height_m": round((top - base) * scale, 3),
+            "footprint_area_m2": round(area_m2, 2), "gross_floor_area_m2": round(area_m2 * floors, 2)}
+
+
+def massing_totals(blocks: list[dict]) -> dict:
+    """Per tree (building) and for the scene: blocks, masses, the most floors stacked on one
+    another (floors), gross floor area and height in real-world units."""
+    by_id = {b["id"]: b for b in blocks}
+    trees: dict[int, dict] = {}
+    for b in blocks:
+        t = trees.setdefault(b["tree"], {"tree": b["tree"], "blocks": 0, "masses": 0, "floors": 0,
+                                         "gross_floor_area_m2": 0.0, "height_m": 0.0})
+        t["blocks"] += 1
+        if "floors" in b:
+            t["masses"] += 1
+            t["gross_floor_area_m2"] = round(t["gross_floor_area_m2"] + b["gross_floor_area_m2"], 2)
+            stacked, x, seen = 0, b, set()
+            while x is not None and x["id"] not in seen:  # floors of this mass and the masses under it
+                seen.add(x["id"])
+                stacked += x.get("floors", 0)
+                x = by_id.get(x["parent"])
+            t["floors"] = max(t["floors"], stacked)
+    for t in trees.values():
+        members = [b for b in blocks if b["tree"] == t["tree"]]
+        lo = min(b["base_y"] for b in members)
+        hi = max(b["top_y"] for b in members)
+        scale = next((b["height_m"] / b["height"] for b in members if "height_m" in b and b["height"] > 0), None)
+        t["height_m"] = round((hi - lo) * scale, 3) if scale else None
+    return {"blocks": len(blocks), "trees": len(trees),
+            "gross_floor_area_m2": round(sum(t["gross_floor_area_m2"] for t in trees.values()), 2),
+            "per_tree": [trees[k] for k in sorted(trees)]}
 
 
 def build_report(engine) -> dict:
@@ -45,12 +85,17 @@ def build_report(engine) -> dict:
             "appearance": p.appearance.as_dict(),
             "timings_ms": dict(p.timings_ms),
         })
+        category = engine.registry[p.block_type].category if p.block_type in engine.registry else "other"
+        if category == "mass":
+            blocks[-1].update(massing(p, placed_footprint(p, tr), base, top, engine.config.model_scale))
     s = engine.session
+    totals = massing_totals(blocks)
     return {
         "engine": {"version": __version__, "plugins": engine.registry.versions()},
         "digest": engine.digest(),
         "digest_exact": engine.digest_exact(),
         "blocks": blocks,
+        "totals": totals,
         "rejected": [{"entry": r.entry, "reason": r.reason, "kind": r.kind} for r in s.rejected],
         "frames": s.frame_index + 1,
         "messages": list(s.messages),

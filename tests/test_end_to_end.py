@@ -97,6 +97,15 @@ def test_demo_command_writes_every_output(tmp_path):
     assert rep["missing_outputs"] == []
     types = [b["type"] for b in rep["blocks"]]
     assert {"cuboid", "gable", "cylinder"} <= set(types)
+    # massing figures in real-world units: the 12-floor tower, per tree and in total
+    tower = rep["blocks"][0]
+    assert tower["type"] == "cuboid" and tower["floors"] == 12
+    assert tower["height_m"] == pytest.approx(tower["height"] * 100, rel=1e-3)
+    assert tower["gross_floor_area_m2"] == pytest.approx(12 * tower["footprint_area_m2"], rel=1e-3)
+    assert rep["totals"]["trees"] == 4 and rep["totals"]["blocks"] == 7
+    assert rep["totals"]["gross_floor_area_m2"] == pytest.approx(
+        sum(b.get("gross_floor_area_m2", 0) for b in rep["blocks"]), abs=0.05)
+    assert "gross floor area" in r.stdout
     for b in rep["blocks"]:
         assert b["watertight"], b
         assert b["triangles"] > 0
