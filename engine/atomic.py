@@ -3,6 +3,7 @@ size check every reader of untrusted files does first."""
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 
 
@@ -29,11 +30,17 @@ def write_atomic(path, data: bytes) -> None:
 
 
 def checked_size(path: str, limit: int, what: str, error: type[Exception]) -> int:
-    """The file's size, or `error` with a one-line reason (unreadable, or over `limit`)."""
+    """The file's size, or `error` with a one-line reason (unreadable, not a regular file, or
+    over `limit`)."""
     try:
-        size = os.path.getsize(path)
+        st = os.stat(path)
     except OSError as e:
         raise error(f"{path}: cannot read ({e.strerror})") from None
+    except ValueError:  # a NUL byte in the name
+        raise error(f"{path!r}: not a valid file name") from None
+    if not stat.S_ISREG(st.st_mode):  # a directory, FIFO or device: no size to trust, may never end
+        raise error(f"{path}: not a regular file")
+    size = st.st_size
     if size > limit:
         shown = f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit} byte"
         raise error(f"{path}: {size} bytes is over the {shown} limit for {what}")

@@ -95,9 +95,19 @@ def _unpacker() -> msgpack.Unpacker:
 def _objects(path: str, warnings: list[str]) -> Iterator[Any]:
     up = _unpacker()
     end = 0  # where the last whole object ended (tell() moves into a cut-off one)
-    with open(path, "rb") as f:
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise RecordingError(f"{path}: cannot read ({e.strerror})") from None
+    with f:
         while True:
-            chunk = f.read(1 << 16)
+            try:
+                chunk = f.read(1 << 16)
+            except OSError as e:  # the disk failed half way: replay what was read
+                if not end:
+                    raise RecordingError(f"{path}: cannot read ({e.strerror})") from None
+                warnings.append(f"read error after byte {end} ({e.strerror}); stopped there")
+                return
             if not chunk:
                 break
             try:

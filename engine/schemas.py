@@ -22,13 +22,17 @@ BIG = 1e9  # any coordinate, time or setting beyond this is not data but an atta
 Finite = Annotated[float, Meta(ge=-BIG, le=BIG)]  # NaN fails both bounds
 Name = Annotated[str, Meta(max_length=128)]
 Vec3 = tuple[Finite, Finite, Finite]
+# sketch strokes and moves are in workspace metres (strokes are 5-60 cm across): beyond a
+# kilometre the stroke pipeline would resample a single stroke into terabytes
+Coord = Annotated[float, Meta(ge=-1_000.0, le=1_000.0)]
+WorkspaceVec = tuple[Coord, Coord, Coord]
 AnyVec3 = tuple[float, float, float]  # tracker data: NaN allowed (sanitized later)
 Pose = tuple[float, float, float, float, float, float, float]
 Count = Annotated[int, Meta(ge=0, le=1 << 40)]
 
 WINDOWS = ("rect", "arched", "ribbon", "none")
 WALLS = ("brick", "concrete", "stucco", "glass", "wood")
-MAX_STROKE_POINTS = 200_000
+MAX_ENTRY_POINTS = 100_000  # what the recognizer takes in one Generate (recognition/features.py)
 MAX_STROKES_PER_ENTRY = 1_000
 MAX_ENTRIES = 10_000
 
@@ -150,7 +154,7 @@ def validate_config(d: Any) -> dict[str, Any]:
 
 
 # -- sketch files ----------------------------------------------------------------------------------
-Stroke = Annotated[list[Vec3], Meta(min_length=1, max_length=MAX_STROKE_POINTS)]
+Stroke = Annotated[list[WorkspaceVec], Meta(min_length=1, max_length=MAX_ENTRY_POINTS)]
 # a block that does not exist (yet) is the runner's per-entry rejection, not a file error
 BlockNo = Annotated[int, Meta(ge=1, le=(1 << 31) - 1)]
 ACTIONS = ("move", "rotate", "delete", "undo", "redo", "appearance")
@@ -168,7 +172,7 @@ class SketchEntry(Struct):
     strokes: Annotated[list[Stroke], Meta(max_length=MAX_STROKES_PER_ENTRY)] | None = None
     appearance: AppearanceSchema | None = None
     block: BlockNo | None = None
-    by: Vec3 | None = None
+    by: WorkspaceVec | None = None
     yaw_deg: Finite | None = None
 
 
@@ -183,6 +187,9 @@ def sketch_entry_problem(i: int, e: SketchEntry) -> str | None:
     if e.action is None:
         if not e.strokes:
             return f"blocks[{i}] needs a non-empty 'strokes' list (or an 'action')"
+        n = sum(len(st) for st in e.strokes)
+        if n > MAX_ENTRY_POINTS:
+            return f"blocks[{i}] has {n} points in its strokes; one Generate takes at most {MAX_ENTRY_POINTS}"
     for k in needs:
         if getattr(e, k) is None:
             return f"blocks[{i}]: action '{e.action}' needs '{k}'"

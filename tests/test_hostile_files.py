@@ -53,6 +53,11 @@ def rec_bytes(header: dict, frames=({"t": 0.0, "hands": [], "press": None},), fo
     ('{"blocks": [{"action": "appearance", "block": 1}]}', "action 'appearance' needs 'appearance'"),
     ('{"blocks": [{"strokes": [[[0, 0, 0]]], "by": [1, 0, 0]}]}', "'by' does not belong in a strokes entry"),
     ('{"blocks": [{"strokes": [[[0, 1, NaN]]]}]}', "NaN"),
+    # a kilometre-long stroke would be resampled into terabytes by the stroke pipeline
+    ('{"blocks": [{"strokes": [[[1e9, 0, 0], [-1e9, 0, 0]]]}]}', "blocks[0].strokes[0][0][0]: expected float <= 1000.0"),
+    ('{"blocks": [{"action": "move", "block": 1, "by": [0, 5000, 0]}]}', "blocks[0].by[1]: expected float <= 1000.0"),
+    ('{"blocks": [{"strokes": [' + ", ".join(["[" + ", ".join(["[0, 0, 0]"] * 60_000) + "]"] * 2) + "]}]}",
+     "blocks[0] has 120000 points in its strokes; one Generate takes at most 100000"),
     ("\xff\xfe{", "not JSON"),
 ])
 def test_hostile_sketch_files(tmp_path, capsys, doc, needle):
@@ -239,3 +244,24 @@ def test_the_config_schema_covers_every_config_field():
 
     assert {f.name for f in fields(Config)} <= set(ConfigSchema.__struct_fields__)
     assert Config.from_dict(validate_config(Config().to_dict())) == Config()  # defaults pass unchanged
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo"])
+@pytest.mark.parametrize("ext, argv", [(".bsrec", ["replay", "{}", "--out", "o"]), (".jsonl", ["replay", "{}", "--out", "o"]),
+                                       (".json", ["sketch", "{}", "--out", "o"]), (".bsscene", ["vr", "--open", "{}"])])
+def test_directories_and_fifos_are_refused(tmp_path, capsys, monkeypatch, kind, ext, argv):
+    # a FIFO or a device would block or never end; a directory cannot be read
+    import os
+
+    p = tmp_path / f"x{ext}"
+    os.mkdir(p) if kind == "directory" else os.mkfifo(p)
+    monkeypatch.chdir(tmp_path)
+    err = run_cli(capsys, *[str(p) if a == "{}" else a for a in argv])
+    assert f"{p}: not a regular file" in err
+
+
+def test_the_sketch_point_limit_is_the_recognizers():
+    from buildingsketch.engine.recognition.features import MAX_POINTS
+    from buildingsketch.engine.schemas import MAX_ENTRY_POINTS
+
+    assert MAX_ENTRY_POINTS == MAX_POINTS

@@ -31,8 +31,12 @@ def read_handframes(path) -> Iterator[InputFrame]:
     path = os.fspath(path)
     checked_size(path, MAX_FILE, "hand-frame files", InputFileError)
     last_t = None
-    with open(path, "rb") as f:
-        for n, line in enumerate(f, 1):
+    try:
+        f = open(path, "rb")
+    except OSError as e:
+        raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
+    with f:
+        for n, line in enumerate(_lines(f, path), 1):
             if len(line) > MAX_LINE:
                 raise InputFileError(f"{path}:{n}: line longer than {MAX_LINE} bytes")
             if not line.strip():
@@ -57,3 +61,10 @@ def read_handframes(path) -> Iterator[InputFrame]:
                 raise InputFileError(f"{path}:{n}: time {frame.t} does not increase (previous {last_t})")
             last_t = frame.t
             yield frame
+
+
+def _lines(f, path: str) -> Iterator[bytes]:
+    try:
+        yield from f
+    except OSError as e:  # the disk or the network share failed half way
+        raise InputFileError(f"{path}: cannot read ({e.strerror})") from None
