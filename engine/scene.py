@@ -137,7 +137,8 @@ def load_scene(path, registry=None, recognizer=None):
     except OSError as e:
         raise SceneError(f"{path}: cannot read ({e.strerror})") from None
     except (msgpack.ExtraData, msgpack.FormatError, msgpack.StackError, ValueError, TypeError) as e:
-        raise SceneError(f"{path}: not a scene file ({type(e).__name__})") from None
+        detail = " ".join(str(e).split())[:80]
+        raise SceneError(f"{path}: not a scene file ({type(e).__name__}{': ' + detail if detail else ''})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise SceneError(f"{path}: not a buildingsketch scene")
     version = doc.get("version")

@@ -273,8 +273,8 @@ Id = Annotated[int, Meta(ge=-(1 << 62), le=1 << 62)]
 class SceneStroke(Struct):
     id: Id
     order: Annotated[int, Meta(ge=0, le=1 << 40)]
-    state: Name
-    hand: Name
+    state: Literal["done", "consumed", "deleted"]  # a "drawing" stroke has no samples to go on with
+    hand: Literal["left", "right"]
     closed: bool
     points: ArrayRec
     raw: ArrayRec

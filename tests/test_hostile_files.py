@@ -208,6 +208,12 @@ def scene_doc(**over) -> dict:
     ({"block_parent": 99}, "block 7: parent 99 is not a block"),
     ({"block_appearance": {"roof": "thatch"}}, "unknown field"),
     ({"block_confidence": 5.0}, "blocks[0].confidence: expected float <= 1.0"),
+    ({"strokes": [{"id": 1, "order": 1, "state": "drawing", "hand": "right", "closed": False, "points": _arr("<f4", [0, 3], b""),
+                   "raw": _arr("<f4", [0, 3], b""), "times": _arr("<f8", [0], b"")}]}, "strokes[0].state: invalid enum value 'drawing'"),
+    ({"strokes": [{"id": 1, "order": 1, "state": "done", "hand": "right", "closed": False, "points": _arr("<f4", [2, 3], b"\0" * 24),
+                   "raw": _arr("<f4", [0, 3], b""), "times": _arr("<f8", [1], b"\0" * 8)}]}, "stroke 1: 2 points but 1 times"),
+    ({"strokes": [{"id": 7, "order": 1, "state": "done", "hand": "right", "closed": False, "points": _arr("<f4", [0, 3], b""),
+                   "raw": _arr("<f4", [0, 3], b""), "times": _arr("<f8", [0], b"")}]}, "two strokes or blocks share an id"),
 ])
 def test_hostile_scene_files(tmp_path, capsys, over, needle):
     p = tmp_path / "x.bsscene"

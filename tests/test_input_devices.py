@@ -440,3 +440,16 @@ def test_vr_with_a_bad_scene_fails_before_any_device_starts(monkeypatch, capsys,
     vr = fake_openvr()
     err = _vr_cli(monkeypatch, capsys, vr, fake_leap(), "--open", str(bad))
     assert str(bad) in err and vr.state["init"] == 0
+
+
+def test_start_vr_starts_both_devices_with_working_libraries():
+    from buildingsketch.engine.input.vr import start_vr
+
+    vr, leap = fake_openvr(), fake_leap()
+    vin = start_vr(vr, leap)
+    try:
+        assert vr.state["init"] == 1 and vin.leap.connection.open
+        assert vin.leap.connection.mode == leap.TrackingMode.HMD
+    finally:
+        vin.stop()
+    assert vr.state["shutdown"] == 1 and vin.leap.connection is None
