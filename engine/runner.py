@@ -46,11 +46,16 @@ def replay(path, config: Config | None = None, registry=None, recognizer=None) -
     """Re-run every system on a recording's (or .jsonl file's) frames."""
     path = os.fspath(path)
     if path.endswith(".jsonl"):
-        frames = list(read_handframes(path))
-        if not frames:
+        # a bad line is an error, not a warning: the whole file is checked first, then streamed
+        # into the engine frame by frame (reading twice costs less than holding every frame)
+        if not sum(1 for _ in read_handframes(path)):
             raise InputFileError(f"{path}: no frames")
         eng = Engine(config or Config(), registry=registry, recognizer=recognizer)
-        eng.run(frames)
+        try:
+            eng.run(read_handframes(path))
+        except InputFileError:  # the file changed between the two reads
+            eng.close()
+            raise
         return RunResult(eng)
     # frames are streamed into the engine as they are read; the reader's warnings (a truncated
     # tail, a bad frame) are complete once they run out, and come first as before

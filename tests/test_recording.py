@@ -165,3 +165,44 @@ def test_truncated_stream_warnings_are_complete_after_the_replay(make_engine, to
         assert any(f"replaying its {len(whole.frames)} whole frames" in w for w in res.warnings)
     finally:
         res.engine.close()
+
+
+def test_handframe_replay_checks_the_whole_file_then_streams_it(make_engine, toy_registry, tmp_path, monkeypatch):
+    import json
+
+    from buildingsketch.engine import runner
+    from buildingsketch.engine.input.handframes import InputFileError
+    from buildingsketch.engine.world import Engine
+
+    sc = SessionScript().generate([square()])
+    path = tmp_path / "h.jsonl"
+    path.write_text("".join(json.dumps(f.to_record()) + "\n" for f in sc.frames))
+    passes, read_at_step = [], []
+    real_read, real_step = runner.read_handframes, Engine.step
+
+    def spy_read(p):
+        passes.append(0)
+        for f in real_read(p):
+            passes[-1] += 1
+            yield f
+
+    def spy_step(self, frame):
+        read_at_step.append(passes[-1])
+        return real_step(self, frame)
+
+    monkeypatch.setattr(runner, "read_handframes", spy_read)
+    monkeypatch.setattr(Engine, "step", spy_step)
+    res = replay(path, registry=toy_registry, recognizer=ToyRecognizer())
+    try:
+        assert len(passes) == 2 and passes[0] == len(sc.frames)  # checked whole, before any step
+        assert read_at_step == list(range(1, len(sc.frames) + 1))  # then one frame read per step
+        assert len(res.engine.blocks()) == 1
+    finally:
+        res.engine.close()
+    # a bad last line is an error before the engine has run anything
+    with path.open("a") as f:
+        f.write('{"t": "late"}\n')
+    read_at_step.clear()
+    with pytest.raises(InputFileError) as ei:
+        replay(path, registry=toy_registry, recognizer=ToyRecognizer())
+    assert f":{len(sc.frames) + 1}: t: expected float, got str" in str(ei.value) and read_at_step == []
