@@ -17,6 +17,8 @@ from typing import Annotated, Any, Literal, Union
 import msgspec
 from msgspec import UNSET, Meta, Struct, UnsetType
 
+from buildingsketch.engine.palette import WALL_LOOKS
+
 # -- building blocks -----------------------------------------------------------------------------
 BIG = 1e9  # any coordinate, time or setting beyond this is not data but an attack or a bug
 Finite = Annotated[float, Meta(ge=-BIG, le=BIG)]  # NaN fails both bounds
@@ -30,8 +32,10 @@ AnyVec3 = tuple[float, float, float]  # tracker data: NaN allowed (sanitized lat
 Pose = tuple[float, float, float, float, float, float, float]
 Count = Annotated[int, Meta(ge=0, le=1 << 40)]
 
-WINDOWS = ("rect", "arched", "ribbon", "none")
-WALLS = ("brick", "concrete", "stucco", "glass", "wood")
+# the appearance panel's choices: geometry/facade.py's WINDOWS (not imported: it pulls in the
+# CSG stack; tests/test_hostile_files.py keeps the two equal) and the palette's wall looks
+WINDOWS = Literal["rect", "arched", "ribbon", "none"]
+WALLS = Literal[tuple(WALL_LOOKS)]
 MAX_ENTRY_POINTS = 100_000  # what the recognizer takes in one Generate (recognition/features.py)
 MAX_STROKES_PER_ENTRY = 1_000
 MAX_ENTRIES = 10_000
@@ -63,8 +67,8 @@ class AppearanceSchema(Struct, forbid_unknown_fields=True):
     """A full or partial appearance: only the keys given change (UNSET ones are left out)."""
     # the same range the appearance panel enforces (systems/input.py)
     floor_height: Annotated[float, Meta(ge=0.5, le=20.0)] | UnsetType = UNSET
-    window: Literal["rect", "arched", "ribbon", "none"] | UnsetType = UNSET
-    wall: Literal["brick", "concrete", "stucco", "glass", "wood"] | UnsetType = UNSET
+    window: WINDOWS | UnsetType = UNSET
+    wall: WALLS | UnsetType = UNSET
 
 
 class FrameAppearance(Struct):
@@ -157,7 +161,6 @@ def validate_config(d: Any) -> dict[str, Any]:
 Stroke = Annotated[list[WorkspaceVec], Meta(min_length=1, max_length=MAX_ENTRY_POINTS)]
 # a block that does not exist (yet) is the runner's per-entry rejection, not a file error
 BlockNo = Annotated[int, Meta(ge=1, le=(1 << 31) - 1)]
-ACTIONS = ("move", "rotate", "delete", "undo", "redo", "appearance")
 # which optional fields each kind of entry needs (and may have); None: a strokes entry
 _NEEDS: dict[str | None, tuple[str, ...]] = {
     None: ("strokes",), "move": ("block", "by"), "rotate": ("block", "yaw_deg"), "delete": ("block",),
@@ -264,7 +267,6 @@ class RecordingFooter(Struct):
 
 
 # -- scenes ----------------------------------------------------------------------------------------
-DTYPES = ("<f4", "<f8", "<i4", "|u1", "<i8")
 Dim = Annotated[int, Meta(ge=0, le=1 << 31)]
 ArrayRec = tuple[Literal["<f4", "<f8", "<i4", "|u1", "<i8"], Annotated[list[Dim], Meta(max_length=4)], bytes]
 Id = Annotated[int, Meta(ge=-(1 << 62), le=1 << 62)]

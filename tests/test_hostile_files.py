@@ -271,3 +271,14 @@ def test_the_sketch_point_limit_is_the_recognizers():
     from buildingsketch.engine.schemas import MAX_ENTRY_POINTS
 
     assert MAX_ENTRY_POINTS == MAX_POINTS
+
+
+def test_the_appearance_schema_offers_what_the_generators_draw():
+    import typing
+
+    from buildingsketch.engine.geometry.facade import WINDOWS
+    from buildingsketch.engine.palette import WALL_LOOKS
+    from buildingsketch.engine.schemas import WALLS
+    from buildingsketch.engine.schemas import WINDOWS as SCHEMA_WINDOWS
+
+    assert typing.get_args(SCHEMA_WINDOWS) == tuple(WINDOWS) and typing.get_args(WALLS) == tuple(WALL_LOOKS)
