@@ -153,6 +153,12 @@ def validate_config(d: Any) -> dict[str, Any]:
     _check_settings("pinch", cfg.pinch, PINCH_DEFAULTS)
     _check_settings("pipeline", cfg.pipeline, {**CAPTURE_DEFAULTS, **PIPELINE_DEFAULTS})
     _check_settings("snapping", cfg.snapping, getattr(config_module, "SNAP_DEFAULTS", {}))
+    # settings whose size sets how much work one stroke is: a 1e-9 m resample spacing would turn
+    # a 30 cm stroke into 3e8 points (values the pipeline refuses itself, <= 0, are its to report)
+    for key, lo, hi in (("resample", 1e-4, 1.0), ("smooth_samples", 1, 64)):
+        v = cfg.pipeline.get(key)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 and not lo <= v <= hi:
+            raise msgspec.ValidationError(f"Expected a number in [{lo}, {hi}] - at `$.pipeline.{key}`")
     # the dict as given (keys this schema does not know are Config.from_dict's to drop)
     return {**d, "strict": False}
 

@@ -112,6 +112,8 @@ def test_handframes_with_nan_joints_still_load(tmp_path):
     ({"config": {"pinch": {"controller_tip": ["a", 0, 0]}}}, "header.config.pinch.controller_tip[0]"),
     ({"config": {"pipeline": {"resample": [1]}}}, "header.config.pipeline.resample: expected number, got list"),
     ({"config": {"pinch": [1]}}, "header.config.pinch: expected object, got array"),
+    ({"config": {"pipeline": {"resample": 1e-9}}}, "header.config.pipeline.resample: expected a number in [0.0001, 1.0]"),
+    ({"config": {"pipeline": {"smooth_samples": 10 ** 9}}}, "header.config.pipeline.smooth_samples: expected a number in [1, 64]"),
     ({"plugins": ["cuboid"]}, "header.plugins: expected object | null, got array"),
     ({"plugins": {"cuboid": 3}}, "header.plugins[...]: expected str"),
     ({"models": {"recognizer": None}}, "header.models[...]: expected str, got null"),
