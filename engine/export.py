@@ -1,18 +1,31 @@
 """Model export: binary glTF 2.0 (`model.glb`) and Wavefront OBJ (`model.obj` + `model.mtl`).
 
-Every alive block becomes one mesh and one node named `block_<id>_<type>`, placed by its
-Transform (the geometry is baked into world positions) and scaled to real metres by
-`config.model_scale` (workspace metres x model_scale). A glTF mesh has one primitive per material
-id used, flat shaded (vertices split per face so every vertex carries its face normal), each with a
-PBR material from `engine/palette.py` ("wall" is coloured by the block's appearance wall kind:
-the material is called `wall_<kind>`). Node and mesh extras carry the block type and params.
+Both formats, in real metres (workspace metres x `config.model_scale`), Y up, from the same
+per-block preparation (`prepare_parts`):
+- one glTF node per alive block, named `block_<id>_<type>`, its translation at the block's pivot
+  (footprint centroid of the placed block, on its base), its mesh relative to that point; the
+  nodes form the hierarchy trees (a roof's node is a child of its mass's node, translation
+  relative to the parent's); the block's yaw stays baked into the geometry;
+- one primitive per material id, vertices shared by index within a primitive except where the
+  normal or the UV must differ: smooth normals across edges whose faces meet at less than
+  `CREASE_DEG` (curved walls, domes), flat elsewhere (planes, sharp edges), and a box-projected
+  UV (TEXCOORD_0, metres, per face along its dominant normal axis);
+- metadata once, in node extras, lengths in metres (`block_extras`); the model scale in the
+  scene extras;
+- OBJ: `o` + `g` per block, world positions shared per block (`v`), `vt` / `vn` as in the glb,
+  `f v/vt/vn`; the MTL has the classic and PBR (`Pr`, `Pm`) values of the same materials.
 
 Files are written atomically; a scene without blocks still gives a valid (empty) file.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import struct
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 import numpy as np
@@ -22,6 +35,18 @@ from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.palette import DEFAULT_WALL, look, material_key, wall_kind
 
 GENERATOR = "buildingsketch"
+CREASE_DEG = 30.0  # Blender's auto-smooth default: below it an edge is part of a curved surface
+
+# Generator params that are lengths or points in workspace metres (scaled to metres on export).
+# Keys already in metres (`*_m`, `window_spacing_stretched`) and all others pass unchanged.
+LENGTH_KEYS = frozenset({
+    "top_outline", "base_outline", "top_y", "base_y", "height", "floor_height", "overhang",
+    "ridge_length", "stroke_width", "stroke_height", "offset", "inset", "riser", "tread", "width",
+    "length", "center", "a", "b", "opening_width", "opening_height", "spring_height", "rise",
+    "pier", "depth", "size", "radius",
+})
+# Params that only repeated what the export states elsewhere once (scene extras / the scaled key).
+DROPPED_KEYS = frozenset({"model_scale", "floor_height_m"})
 
 
 def _jsonable(v: Any) -> Any:
@@ -41,23 +66,110 @@ def _jsonable(v: Any) -> Any:
     return str(v)
 
 
-def block_items(engine) -> list[tuple[str, Mesh, dict]]:
-    """(node name, placed mesh in workspace metres, extras) for every alive block, in creation order."""
-    from buildingsketch.components import Transform
-    from buildingsketch.engine.placement import placed_mesh
+def _scaled(v: Any, scale: float) -> Any:
+    """Every number in a (nested) length value times `scale`; bools and text unchanged."""
+    if isinstance(v, list):
+        return [_scaled(x, scale) for x in v]
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        return round(float(v) * scale, 6)
+    return v
 
+
+def params_in_metres(params: Any, scale: float) -> Any:
+    """`params` (plain JSON) with the LENGTH_KEYS scaled to metres, at any depth."""
+    if not isinstance(params, dict):
+        return params
+    out = {}
+    for k, v in params.items():
+        if k in DROPPED_KEYS:
+            continue
+        if isinstance(v, dict):
+            out[k] = params_in_metres(v, scale)
+        elif k in LENGTH_KEYS:
+            out[k] = _scaled(v, scale)
+        else:
+            out[k] = v
+    return out
+
+
+@dataclass
+class ExportBlock:
+    """One block to export. `mesh`: placed geometry in workspace metres; `origin`: its pivot
+    (x, y, z) in workspace metres (the node's translation); `parent`: the `key` of the block
+    it hangs under (None: a root); `extras`: node extras, already in metres."""
+
+    name: str
+    mesh: Mesh
+    extras: dict = field(default_factory=dict)
+    origin: tuple[float, float, float] | None = None
+    key: Any = None
+    parent: Any = None
+    wall: str = DEFAULT_WALL
+
+
+def _as_block(item) -> ExportBlock:
+    """ExportBlock, or a legacy (name, mesh, extras) tuple (origin: its base centre, a root)."""
+    if isinstance(item, ExportBlock):
+        return item
+    name, mesh, extras = item
+    extras = dict(extras or {})
+    app = extras.get("appearance")
+    return ExportBlock(name, mesh, extras, wall=wall_kind(app) if isinstance(app, dict) else DEFAULT_WALL)
+
+
+def _origin(b: ExportBlock) -> np.ndarray:
+    if b.origin is not None:
+        return np.asarray(b.origin, dtype=np.float64)
+    lo, hi = b.mesh.bbox().astype(np.float64)
+    return np.array([(lo[0] + hi[0]) / 2, lo[1], (lo[2] + hi[2]) / 2])
+
+
+def block_extras(e: int, p, tr, hi, scale: float) -> dict:
+    """Node extras of one block, lengths in metres: parent/tree/support (report.json's),
+    base_y/top_y/height of the placed block, footprint (x, z) relative to the node origin, the
+    Transform applied to the generated geometry (params are as generated), appearance, params."""
+    from buildingsketch.engine.placement import pivot, placed_footprint, placed_levels
+
+    base, top = placed_levels(p, tr)
+    fp = placed_footprint(p, tr)
+    piv = pivot(p)[[0, 2]] + np.asarray(tr.translation, dtype=np.float64)[[0, 2]]
+    r = lambda x: round(float(x) * scale, 6)  # noqa: E731
+    return {
+        "block_id": int(e), "block_type": p.block_type,
+        "parent": None if hi is None or hi.parent is None else int(hi.parent),
+        "tree": int(hi.tree) if hi is not None else int(e),
+        "support": hi.support if hi is not None else "ground",
+        "base_y": r(base), "top_y": r(top), "height": r(top - base),
+        "footprint": [[r(x), r(z)] for x, z in fp - piv],
+        "transform": {"translation": [r(t) for t in tr.translation], "yaw_deg": round(float(np.degrees(tr.yaw)), 6)},
+        "appearance": p.appearance.as_dict(),
+        "params": params_in_metres(_jsonable(p.params), scale),
+    }
+
+
+def block_items(engine) -> list[ExportBlock]:
+    """Every alive block (creation order): placed mesh, pivot, hierarchy parent, extras."""
+    from buildingsketch.components import Hierarchy, Transform
+    from buildingsketch.engine.placement import pivot, placed_mesh
+
+    scale = float(engine.config.model_scale)
     items = []
     for e, p in engine.blocks():
         tr = engine.component(e, Transform)
-        extras = {"block_id": int(e), "block_type": p.block_type, "params": _jsonable(p.params),
-                  "appearance": p.appearance.as_dict(), "base_y": float(p.base_y), "top_y": float(p.top_y)}
-        items.append((f"block_{e}_{p.block_type}", placed_mesh(p, tr), extras))
+        hi = engine.try_component(e, Hierarchy)
+        origin = pivot(p) + np.asarray(tr.translation, dtype=np.float64)
+        origin[1] = float(p.base_y) + float(tr.translation[1])
+        items.append(ExportBlock(
+            name=f"block_{e}_{p.block_type}", mesh=placed_mesh(p, tr), extras=block_extras(e, p, tr, hi, scale),
+            origin=tuple(float(x) for x in origin), key=int(e),
+            parent=None if hi is None or hi.parent is None else int(hi.parent), wall=wall_kind(p.appearance)))
     return items
 
 
 def flat_split(mesh: Mesh, face_mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Un-indexed triangles of `mesh` (optionally a subset): positions (3F, 3) and face normals
-    repeated per vertex (3F, 3), float32. Degenerate faces get an up normal."""
+    repeated per vertex (3F, 3), float32. Degenerate faces get an up normal. (The renderer's
+    vertex buffer; the exporters use `prepare_parts`.)"""
     faces = mesh.faces if face_mask is None else mesh.faces[face_mask]
     tri = mesh.vertices.astype(np.float64)[faces]  # (F, 3, 3)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -69,95 +181,222 @@ def flat_split(mesh: Mesh, face_mask: np.ndarray | None = None) -> tuple[np.ndar
     return pos, nrm
 
 
+# -- shared vertices, smooth groups and box UVs ------------------------------------------------
+
+@dataclass
+class Part:
+    """One material part of a block, ready for either format (metres, relative to the origin).
+    `source`: the block mesh's vertex index of each part vertex (OBJ `v` indices)."""
+
+    material: int
+    positions: np.ndarray  # float32 (N, 3)
+    normals: np.ndarray  # float32 (N, 3), unit
+    uvs: np.ndarray  # float32 (N, 2), glTF convention (v down), metres
+    indices: np.ndarray  # uint32 (F, 3)
+    source: np.ndarray  # int64 (N,)
+
+
+def box_uv(p: np.ndarray, proj: np.ndarray) -> np.ndarray:
+    """UVs in metres by box projection: `proj` = 2 * dominant axis + (1 if it points negative).
+    Seen from outside, u runs to the right and v down (glTF), so nothing is mirrored."""
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    u = np.select([proj == 0, proj == 1, proj == 4, proj == 5, proj == 2, proj == 3], [-z, z, x, -x, x, x])
+    v = np.select([proj == 2, proj == 3], [z, -z], -y)
+    return np.stack([u, v], axis=1)
+
+
+def prepare_parts(mesh: Mesh, origin=(0.0, 0.0, 0.0), scale: float = 1.0,
+                  crease_deg: float = CREASE_DEG) -> list[Part]:
+    """Split `mesh` into one Part per material id (ascending) with vertices shared by index
+    except where a normal or UV has to differ. Faces of one material meeting at an edge at an
+    angle below `crease_deg` share the edge's two vertices if they are projected along the same
+    box axis; the normal of a vertex is the angle-weighted mean over its smooth group (a planar
+    face's group is its plane: a flat normal). Deterministic: same mesh, same arrays. Results
+    are memoized by content (the CLI exports the same blocks as glb and then as OBJ)."""
+    origin = tuple(float(x) for x in np.asarray(origin, dtype=np.float64))
+    h = hashlib.blake2b(digest_size=16)
+    mesh.digest_update(h)
+    key = (h.digest(), origin, float(scale), float(crease_deg))
+    global _PARTS_CACHED_FACES
+    with _PARTS_LOCK:
+        hit = _PARTS_CACHE.get(key)
+        if hit is not None:
+            _PARTS_CACHE.move_to_end(key)
+            return hit
+    parts = _prepare_parts(mesh, origin, scale, crease_deg)
+    with _PARTS_LOCK:
+        if key not in _PARTS_CACHE:
+            _PARTS_CACHE[key] = parts
+            _PARTS_CACHED_FACES += len(mesh.faces)
+        while _PARTS_CACHED_FACES > _PARTS_CACHE_FACES and len(_PARTS_CACHE) > 1:
+            _, old = _PARTS_CACHE.popitem(last=False)
+            _PARTS_CACHED_FACES -= sum(len(p.indices) for p in old)
+    return parts
+
+
+_PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
+_PARTS_CACHE_FACES = 2_000_000  # bound on the memo (about 100 MB of arrays at most)
+_PARTS_CACHED_FACES = 0
+_PARTS_LOCK = threading.Lock()
+
+
+def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[Part]:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from trimesh.graph import face_adjacency
+
+    if not len(mesh.faces):
+        return []
+    v = (mesh.vertices.astype(np.float64) - np.asarray(origin, dtype=np.float64)) * scale
+    f = mesh.faces.astype(np.int64)
+    mats = mesh.materials.astype(np.int64)
+    nf = len(f)
+    tri = v[f]  # (F, 3, 3)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    ln = np.linalg.norm(n, axis=1)
+    fn = n / np.where(ln > 0, ln, 1.0)[:, None]  # zero for degenerate faces
+    axis = np.abs(fn).argmax(axis=1)
+    proj = 2 * axis + (fn[np.arange(nf), axis] < 0)
+    # corner angles weight the face normals (independent of how a surface is triangulated)
+    e1 = np.roll(tri, -1, axis=1) - tri
+    e2 = np.roll(tri, 1, axis=1) - tri
+    cosang = np.einsum("fki,fki->fk", e1, e2) / np.maximum(
+        np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2), 1e-300)
+    ang = np.arccos(np.clip(cosang, -1.0, 1.0))  # (F, 3)
+    # a smooth edge (same material, angle below the crease) joins the two faces' corners at
+    # each of its ends; the corners' connected components are the smooth groups
+    adj, edges = face_adjacency(faces=f, return_edges=True)
+    fa, fb = adj[:, 0], adj[:, 1]
+    smooth = ((np.einsum("ij,ij->i", fn[fa], fn[fb]) > np.cos(np.radians(crease_deg)))
+              & (mats[fa] == mats[fb]) & (ln[fa] > 0) & (ln[fb] > 0))
+    fa, fb, ed = fa[smooth], fb[smooth], edges[smooth]
+    rows = np.concatenate([3 * fa + (f[fa] == ed[:, k:k + 1]).argmax(axis=1) for k in (0, 1)])
+    cols = np.concatenate([3 * fb + (f[fb] == ed[:, k:k + 1]).argmax(axis=1) for k in (0, 1)])
+    graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(3 * nf, 3 * nf))
+    ngroups, group = connected_components(graph, directed=False)
+    w = (fn[:, None, :] * ang[:, :, None]).reshape(-1, 3)
+    gn = np.stack([np.bincount(group, weights=w[:, k], minlength=ngroups) for k in range(3)], axis=1)
+    gl = np.linalg.norm(gn, axis=1)
+    gn = np.where(gl[:, None] > 1e-12, gn / np.where(gl > 0, gl, 1.0)[:, None], np.array([0.0, 1.0, 0.0]))
+    # a vertex per (material, smooth group, box axis), sorted by material so each part is a
+    # contiguous run; a UV seam splits a smooth group but keeps its normal
+    cm, cp = np.repeat(mats, 3), np.repeat(proj, 3)
+    key = (cm * ngroups + group) * 6 + cp
+    uniq, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1, 3)
+    src_all = f.ravel()[first]
+    umat = uniq // (6 * ngroups)
+    parts = []
+    for mid in np.unique(mats):
+        lo, hi = np.searchsorted(umat, [mid, mid + 1])
+        src = src_all[lo:hi]
+        pos = v[src]
+        parts.append(Part(
+            material=int(mid), positions=pos.astype(np.float32),
+            normals=gn[group[first[lo:hi]]].astype(np.float32),
+            uvs=box_uv(pos, uniq[lo:hi] % 6).astype(np.float32),
+            indices=(inverse[mats == mid] - lo).astype(np.uint32), source=src))
+    return parts
+
+
 # -- glTF ------------------------------------------------------------------------------------
 
-def meshes_to_glb_bytes(items: Iterable[tuple[str, Mesh, dict]], scale: float = 1.0) -> bytes:
-    """A binary glTF 2.0 file of one node + mesh per item. `items`: (name, Mesh, extras); the
-    extras go on the node and the mesh (an `appearance` dict in them picks the wall colour).
-    Positions are multiplied by `scale`. Empty meshes are skipped; no items gives an empty scene."""
-    import pygltflib as g
+def _tree_order(blocks: list[ExportBlock]) -> list[int | None]:
+    """Parent index of each block (None: a root). A parent that is not exported, or a link
+    that would close a cycle, makes the block a root."""
+    index = {b.key: i for i, b in enumerate(blocks) if b.key is not None}
+    parent = [index.get(b.parent) if b.parent is not None else None for b in blocks]
+    for i in range(len(blocks)):
+        seen, j = {i}, parent[i]
+        while j is not None:
+            if j in seen:
+                parent[i] = None
+                break
+            seen.add(j)
+            j = parent[j]
+    return parent
 
-    items = list(items)
-    gltf = g.GLTF2(asset=g.Asset(version="2.0", generator=GENERATOR))
+
+def meshes_to_glb_bytes(items: Iterable, scale: float = 1.0, crease_deg: float = CREASE_DEG) -> bytes:
+    """A binary glTF 2.0 file of one node + mesh per item. `items`: ExportBlock, or
+    (name, Mesh, extras) tuples (an `appearance` dict in the extras picks the wall colour).
+    Positions are multiplied by `scale`. Empty meshes are skipped; no items gives an empty scene.
+
+    The JSON is built as a plain dict: pygltflib's serializer drops None / empty values inside
+    extras and costs more than the geometry for a 100-block scene."""
+    blocks = [b for b in map(_as_block, items) if b.mesh is not None and len(b.mesh.faces)]
+    parent = _tree_order(blocks)
     blob = bytearray()
-    materials: dict[str, int] = {}
+    buffer_views, accessors, materials, meshes, nodes = [], [], [], [], []
+    mat_index: dict[str, int] = {}
 
-    def view(data: bytes, target: int) -> int:
-        while len(blob) % 4:
-            blob.append(0)
-        gltf.bufferViews.append(g.BufferView(buffer=0, byteOffset=len(blob), byteLength=len(data), target=target))
+    def accessor(arr: np.ndarray, ctype: int, typ: str, target: int, bounds: bool = False) -> int:
+        blob.extend(b"\0" * (-len(blob) % 4))
+        data = np.ascontiguousarray(arr).tobytes()
+        buffer_views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data), "target": target})
         blob.extend(data)
-        return len(gltf.bufferViews) - 1
+        acc = {"bufferView": len(buffer_views) - 1, "componentType": ctype, "count": int(arr.shape[0]), "type": typ}
+        if bounds:
+            acc["min"] = [float(x) for x in arr.min(axis=0)]
+            acc["max"] = [float(x) for x in arr.max(axis=0)]
+        accessors.append(acc)
+        return len(accessors) - 1
 
     def material(mid: int, wall: str) -> int:
         key = material_key(mid, wall)
-        if key not in materials:
+        if key not in mat_index:
             lk = look(mid, wall)
-            gltf.materials.append(g.Material(
-                name=key,
-                pbrMetallicRoughness=g.PbrMetallicRoughness(
-                    baseColorFactor=[float(c) for c in lk.rgba], metallicFactor=float(lk.metallic),
-                    roughnessFactor=float(lk.roughness)),
-                alphaMode=g.BLEND if lk.translucent else g.OPAQUE,
-                doubleSided=bool(lk.translucent)))
-            materials[key] = len(gltf.materials) - 1
-        return materials[key]
+            m = {"name": key, "pbrMetallicRoughness": {
+                "baseColorFactor": [float(c) for c in lk.rgba], "metallicFactor": float(lk.metallic),
+                "roughnessFactor": float(lk.roughness)}}
+            if lk.translucent:
+                m.update(alphaMode="BLEND", doubleSided=True)
+            materials.append(m)
+            mat_index[key] = len(materials) - 1
+        return mat_index[key]
 
-    nodes, all_extras = [], []
-    for name, mesh, extras in items:
-        if mesh is None or not len(mesh.faces):
-            continue
-        extras = _jsonable(dict(extras or {}))
-        wall = wall_kind(extras.get("appearance")) if isinstance(extras.get("appearance"), dict) else DEFAULT_WALL
+    origins = [_origin(b) for b in blocks]
+    for i, b in enumerate(blocks):
         prims = []
-        for mid in np.unique(mesh.materials):
-            pos, nrm = flat_split(mesh, mesh.materials == mid)
-            pos = (pos.astype(np.float64) * scale).astype(np.float32)
-            idx = np.arange(len(pos), dtype=np.uint32)
-            a_pos = len(gltf.accessors)
-            gltf.accessors.append(g.Accessor(
-                bufferView=view(pos.tobytes(), g.ARRAY_BUFFER), componentType=g.FLOAT, count=len(pos),
-                type=g.VEC3, min=[float(x) for x in pos.min(axis=0)], max=[float(x) for x in pos.max(axis=0)]))
-            gltf.accessors.append(g.Accessor(
-                bufferView=view(nrm.tobytes(), g.ARRAY_BUFFER), componentType=g.FLOAT, count=len(nrm), type=g.VEC3))
-            gltf.accessors.append(g.Accessor(
-                bufferView=view(idx.tobytes(), g.ELEMENT_ARRAY_BUFFER), componentType=g.UNSIGNED_INT,
-                count=len(idx), type=g.SCALAR, min=[0], max=[int(len(idx) - 1)]))
-            prims.append(g.Primitive(attributes=g.Attributes(POSITION=a_pos, NORMAL=a_pos + 1), indices=a_pos + 2,
-                                     material=material(int(mid), wall), mode=g.TRIANGLES))
-        gltf.meshes.append(g.Mesh(name=name, primitives=prims, extras=extras))
-        gltf.nodes.append(g.Node(name=name, mesh=len(gltf.meshes) - 1, extras=extras))
-        nodes.append(len(gltf.nodes) - 1)
-        all_extras.append(extras)
+        for part in prepare_parts(b.mesh, origins[i], scale, crease_deg):
+            a_pos = accessor(part.positions, 5126, "VEC3", 34962, bounds=True)
+            a_nrm = accessor(part.normals, 5126, "VEC3", 34962)
+            a_uv = accessor(part.uvs, 5126, "VEC2", 34962)
+            a_idx = accessor(part.indices.reshape(-1), 5125, "SCALAR", 34963)
+            prims.append({"attributes": {"POSITION": a_pos, "NORMAL": a_nrm, "TEXCOORD_0": a_uv},
+                          "indices": a_idx, "material": material(part.material, b.wall), "mode": 4})
+        meshes.append({"name": b.name, "primitives": prims})
+        t = origins[i] if parent[i] is None else origins[i] - origins[parent[i]]
+        node = {"name": b.name, "mesh": i, "translation": [float(x) for x in np.round(t * scale, 6)]}
+        ex = _jsonable(dict(b.extras or {}))
+        if ex:
+            node["extras"] = ex
+        nodes.append(node)
+    for i, p in enumerate(parent):
+        if p is not None:
+            nodes[p].setdefault("children", []).append(i)
 
-    gltf.scenes.append(g.Scene(name="buildingsketch", nodes=nodes or None))
-    gltf.scene = 0
+    scene: dict = {"name": GENERATOR, "extras": {"model_scale": float(scale), "units": "m"}}
+    roots = [i for i, p in enumerate(parent) if p is None]
+    if roots:
+        scene["nodes"] = roots
+    doc: dict = {"asset": {"version": "2.0", "generator": GENERATOR}, "scene": 0, "scenes": [scene]}
+    for k, lst in (("nodes", nodes), ("meshes", meshes), ("materials", materials),
+                   ("accessors", accessors), ("bufferViews", buffer_views)):
+        if lst:
+            doc[k] = lst
+    blob.extend(b"\0" * (-len(blob) % 4))
     if blob:
-        while len(blob) % 4:
-            blob.append(0)
-        gltf.buffers.append(g.Buffer(byteLength=len(blob)))
-        gltf.set_binary_blob(bytes(blob))
-    return _glb(gltf, bytes(blob), all_extras)
+        doc["buffers"] = [{"byteLength": len(blob)}]
+    return _glb(doc, bytes(blob))
 
 
-def _glb(gltf, blob: bytes, extras: list[dict]) -> bytes:
-    """Serialize to GLB ourselves: JSON chunk padded with spaces, BIN chunk (if any) with zeros.
-    pygltflib's JSON drops None / empty values even inside extras, so the extras (node i and
-    mesh i belong to item i) are put back verbatim; there is never a 0-byte buffer."""
-    import struct
-
-    d = json.loads(gltf.to_json())
-    for key in ("nodes", "meshes"):
-        for obj, ex in zip(d.get(key, []), extras):
-            if ex:
-                obj["extras"] = ex
-            else:
-                obj.pop("extras", None)
-    js = json.dumps(d, separators=(",", ":")).encode("utf-8")
+def _glb(doc: dict, blob: bytes) -> bytes:
+    """GLB container: JSON chunk padded with spaces, BIN chunk (if any) padded with zeros."""
+    js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     js += b" " * (-len(js) % 4)
     chunks = struct.pack("<I4s", len(js), b"JSON") + js
     if blob:
-        blob = blob + b"\0" * (-len(blob) % 4)
         chunks += struct.pack("<I4s", len(blob), b"BIN\0") + blob
     return struct.pack("<4sII", b"glTF", 2, 12 + len(chunks)) + chunks
 
@@ -170,37 +409,72 @@ def write_glb(engine, path) -> None:
 # -- OBJ -------------------------------------------------------------------------------------
 
 def _mtl_text(keys: list[tuple[str, int, str]]) -> str:
-    out = [f"# {GENERATOR} materials", ""]
+    """Classic Phong values (Ka/Kd/Ks/Ns/d/illum) for any reader, and the PBR extension
+    (Pr roughness, Pm metallic) that Blender's importer prefers, from the glb's palette."""
+    out = [f"# {GENERATOR} materials (PBR: Pr roughness, Pm metallic; d opacity)", ""]
     for key, mid, wall in keys:
         lk = look(mid, wall)
         r, gr, b, a = lk.rgba
+        ks = 0.04 + 0.5 * lk.metallic
         out += [f"newmtl {key}", f"Ka {r * 0.2:.4f} {gr * 0.2:.4f} {b * 0.2:.4f}", f"Kd {r:.4f} {gr:.4f} {b:.4f}",
-                f"Ks {0.04 + 0.5 * lk.metallic:.4f} {0.04 + 0.5 * lk.metallic:.4f} {0.04 + 0.5 * lk.metallic:.4f}",
-                f"Ns {max(1.0, (1.0 - lk.roughness) * 200):.1f}", f"d {a:.3f}", "illum 2", ""]
+                f"Ks {ks:.4f} {ks:.4f} {ks:.4f}", f"Ns {max(1.0, (1.0 - lk.roughness) * 200):.1f}",
+                f"Pr {lk.roughness:.4f}", f"Pm {lk.metallic:.4f}", f"d {a:.4f}"]
+        if lk.translucent:
+            out.append("Ni 1.4500")  # glass: refraction index for readers that render transmission
+        out += ["illum 2", ""]
     return "\n".join(out)
 
 
-def meshes_to_obj_text(items: Iterable[tuple[str, Mesh, dict]], scale: float = 1.0,
-                       mtllib: str = "model.mtl") -> tuple[str, str]:
-    """(obj text, mtl text): `o` per item, `usemtl` per material run, 1-based shared vertices."""
-    lines = [f"# {GENERATOR} model, real-world metres, Y up", f"mtllib {mtllib}"]
+def _rows(fmt: str, arr: np.ndarray) -> str:
+    """One formatted line per row (one % over the flattened array: fast for big meshes)."""
+    if not len(arr):
+        return ""
+    return ((fmt + "\n") * len(arr) % tuple(arr.ravel().tolist()))[:-1]
+
+
+def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct rows of a float32 array (first-seen order) and the index of each row's copy:
+    planar walls repeat one normal at every vertex, so `vn` lines shrink to a few per block."""
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    keys = a.view(np.dtype((np.void, a.dtype.itemsize * a.shape[1]))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # number them in order of first use
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return a[first[order]], rank[inverse.ravel()]
+
+
+def meshes_to_obj_text(items: Iterable, scale: float = 1.0, mtllib: str = "model.mtl",
+                       crease_deg: float = CREASE_DEG) -> tuple[str, str]:
+    """(obj text, mtl text): `o` and `g` per block; world positions (OBJ has no node transforms)
+    shared per block as in the block's mesh; the glb's normals and UVs as distinct `vn` / `vt`
+    per block; `usemtl` per material part; faces `f v/vt/vn`, 1-based."""
+    lines = [f"# {GENERATOR} model, real-world metres, Y up (model scale {scale:g})", f"mtllib {mtllib}"]
     keys: dict[str, tuple[str, int, str]] = {}
-    base = 1
-    for name, mesh, extras in items:
+    base_v = base_t = base_n = 1
+    for b in map(_as_block, items):
+        mesh = b.mesh
         if mesh is None or not len(mesh.faces):
             continue
-        app = (extras or {}).get("appearance")
-        wall = wall_kind(app) if isinstance(app, dict) else DEFAULT_WALL
-        lines.append(f"o {name}")
-        v = mesh.vertices.astype(np.float64) * scale
-        lines.append(("v %.6f %.6f %.6f\n" * len(v) % tuple(v.ravel().tolist()))[:-1])
-        for mid in np.unique(mesh.materials):
-            key = material_key(int(mid), wall)
-            keys.setdefault(key, (key, int(mid), wall))
+        parts = prepare_parts(mesh, _origin(b), scale, crease_deg)
+        # OBJ's v runs up where glTF's runs down
+        vt, ti = _unique_rows(np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32))
+        vn, ni = _unique_rows(np.concatenate([p.normals for p in parts]))
+        lines += [f"o {b.name}", f"g {b.name}",
+                  _rows("v %.6f %.6f %.6f", mesh.vertices.astype(np.float64) * scale),
+                  _rows("vt %.6f %.6f", vt), _rows("vn %.6f %.6f %.6f", vn)]
+        off = 0
+        for part in parts:
+            key = material_key(part.material, b.wall)
+            keys.setdefault(key, (key, part.material, b.wall))
             lines.append(f"usemtl {key}")
-            f = mesh.faces[mesh.materials == mid] + base
-            lines.append(("f %d %d %d\n" * len(f) % tuple(f.ravel().tolist()))[:-1])
-        base += len(mesh.vertices)
+            idx = part.indices.astype(np.int64)
+            corner = np.stack([part.source[idx] + base_v, ti[idx + off] + base_t, ni[idx + off] + base_n], axis=2)
+            lines.append(_rows("f %d/%d/%d %d/%d/%d %d/%d/%d", corner.reshape(-1, 9)))
+            off += len(part.positions)
+        base_v += len(mesh.vertices)
+        base_t += len(vt)
+        base_n += len(vn)
     return "\n".join(lines) + "\n", _mtl_text(list(keys.values()))
 
 
