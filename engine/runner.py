@@ -14,6 +14,7 @@ from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
 from buildingsketch.engine.recording import open_recording
+from buildingsketch.components import Primitive
 from buildingsketch.engine.world import Engine, library_versions
 
 MAX_SKETCH_FILE = 64 << 20
@@ -157,14 +158,23 @@ def sketch(path, config: Config | None = None, registry=None, recognizer=None) -
 
 
 def run_entries(eng: Engine, entries: list[dict]) -> None:
+    """Each strokes entry is one Generate press; each action entry acts on the block made by the
+    entry it names (counted from 1), through the widgets' and panels' paths (engine/actions.py).
+    For a script, the press number is the entry number, so `entry` in report.json and in
+    rejections is the entry's position in the file."""
     from buildingsketch.engine.commands import DeleteStrokes
 
     dt = 1.0 / eng.config.tick_hz
     t = eng.session.frame.t if eng.session.frame is not None else 0.0
-    for entry in entries:
+    made: dict[int, int] = {}  # entry number -> block entity
+    for pos, entry in enumerate(entries, start=1):
         if eng.session.pending_strokes:  # a rejected entry's strokes must not leak into the next
             with eng.active():
                 eng.commands.push(DeleteStrokes(list(eng.session.pending_strokes)))
+        if "action" in entry:
+            t = _run_action(eng, pos, entry, made, t, dt)
+            continue
+        eng.session.entry_counter = pos - 1  # the recognition system counts this press as `pos`
         for st in entry["strokes"]:
             times = t + dt * np.arange(len(st))
             eng.session.injected.append((np.asarray(st, dtype=np.float32), times))
@@ -178,4 +188,41 @@ def run_entries(eng: Engine, entries: list[dict]) -> None:
         while eng.session.in_flight or eng.session.generate_requests:
             t += dt
             eng.step(InputFrame(t=t))
+        for e, p in eng.blocks(alive_only=False):
+            if p.entry == pos:
+                made[pos] = e
     eng.finish()
+
+
+def _run_action(eng: Engine, pos: int, entry: dict, made: dict[int, int], t: float, dt: float) -> float:
+    """One action entry; a block that does not exist (never made, rejected, or deleted) is a
+    rejection of this entry, not a crash."""
+    from buildingsketch.components import Rejection
+    from buildingsketch.engine import actions
+
+    kind = entry["action"]
+    press = None
+    if kind in ("undo", "redo"):
+        press = kind
+    else:
+        n = entry.get("block")
+        e = made.get(n)
+        if e is None or not eng.component(e, Primitive).alive:
+            why = "was deleted" if e is not None else "made no block"
+            r = Rejection(pos, f"{kind}: entry {n} {why}", (), "action")
+            eng.session.rejected.append(r)
+            eng.session.say(f"entry {pos}: {r.reason}")
+            return t
+        if kind == "move":
+            actions.move_block(eng, e, by=entry.get("by", (0.0, 0.0, 0.0)))
+        elif kind == "rotate":  # degrees, counter-clockwise seen from above (Transform.yaw)
+            actions.move_block(eng, e, yaw=float(np.radians(entry.get("yaw_deg", 0.0))))
+        elif kind == "delete":
+            actions.delete_block(eng, e)
+        elif kind == "appearance":
+            actions.restyle_block(eng, e, entry.get("appearance") or {}, entry=pos)
+    for _ in range(2):  # the press, then a frame for the systems to settle and update the trees
+        t += dt
+        eng.step(InputFrame(t=t, press=press))
+        press = None
+    return t

@@ -281,3 +281,44 @@ def test_apply_appearance_regenerates_one_block_as_one_undoable_command():
         press(e, "undo")
         p = e.component(b, Primitive)
         assert p.appearance.wall == wall and p.mesh.triangle_count == tris
+
+
+def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_path):
+    """The sketch file's action entries (interfaces.md), through the CLI with the real plug-ins
+    and models: a tower with a roof is moved (the roof comes along), turned, restyled, deleted,
+    undone; an action naming a block that does not exist is that entry's rejection."""
+    import subprocess
+    import sys
+
+    from buildingsketch.engine.bench import template_strokes
+
+    tower = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.2, outline_only=True)
+    roof = template_strokes("hip", 4, at=(0.0, 0.0), size=0.15)
+    lift = 0.2 - min(float(s[:, 1].min()) for s in roof) + 0.003
+    roof = [s + np.array([0, lift, 0], dtype=np.float32) for s in roof]
+    doc = {"blocks": [
+        {"strokes": [s.tolist() for s in tower]},
+        {"strokes": [s.tolist() for s in roof]},
+        {"action": "move", "block": 1, "by": [0.3, 0.0, 0.0]},
+        {"action": "rotate", "block": 1, "yaw_deg": 30},
+        {"action": "appearance", "block": 1, "appearance": {"window": "arched", "wall": "stucco"}},
+        {"action": "move", "block": 9, "by": [0.1, 0.0, 0.0]},
+        {"action": "delete", "block": 1},
+        {"action": "undo"},
+    ]}
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(doc))
+    r = subprocess.run([sys.executable, "-m", "buildingsketch", "sketch", str(p), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    mass, hip = rep["blocks"]
+    assert (mass["type"], hip["type"]) == ("cuboid", "hip") and (mass["entry"], hip["entry"]) == (1, 2)
+    assert hip["parent"] == mass["id"] and hip["tree"] == mass["id"]
+    assert mass["appearance"]["window"] == "arched" and mass["appearance"]["wall"] == "stucco"
+    cm = np.mean(mass["footprint"], axis=0)
+    ch = np.mean(hip["footprint"], axis=0)
+    assert cm[0] == pytest.approx(0.3, abs=0.02) and ch[0] == pytest.approx(cm[0], abs=0.01)
+    assert hip["base_y"] == pytest.approx(mass["top_y"], abs=1e-6)
+    assert [(x["entry"], x["kind"]) for x in rep["rejected"]] == [(6, "action")]
+    assert "entry 9" in rep["rejected"][0]["reason"]
