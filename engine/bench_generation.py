@@ -8,6 +8,8 @@
 - footprint IoU median vs the intended shape on synthetic noisy strokes (cuboid, cylinder,
   freeform L-shapes, and each type separately), target >= 0.95
 - height error median, masses with 1-4 noisy downward strokes, %, target <= 5
+- export of a 100-block scene (cuboids with default windows), model.glb + model.obj/.mtl as
+  `write_outputs` writes them, ms, target <= 1000
 Timings are wall-clock on the calling machine, single process; everything is deterministic.
 """
 from __future__ import annotations
@@ -124,7 +126,37 @@ def run(quick: bool = False) -> list[dict]:
                 "target": "<= 5"})
     out.append({"name": "generation.height_error_p90", "value": float(np.percentile(errs, 90)), "unit": "%",
                 "target": "info"})
+    out += export_rows(max(2, n_time // 5))
     return out
+
+
+def export_rows(n: int) -> list[dict]:
+    """Export time of a 100-block scene (glb + obj, files written), each run from scratch."""
+    import os
+    import tempfile
+
+    from buildingsketch.engine import export
+    from buildingsketch.engine.bench import _grid_entries
+    from buildingsketch.engine.config import Config
+    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.world import Engine
+
+    eng = Engine(Config(generation_worker=False))
+    try:
+        entries = [dict(e, appearance={}) for e in _grid_entries(100)]  # default windows, not the bare grid
+        run_entries(eng, entries)
+        blocks = len(eng.blocks())
+        tris = sum(p.mesh.triangle_count for _, p in eng.blocks())
+        with tempfile.TemporaryDirectory() as d:
+            def once():
+                export.clear_cache()  # the glb's preparation serves the obj, not the next run
+                export.write_glb(eng, os.path.join(d, "model.glb"))
+                export.write_obj(eng, os.path.join(d, "model.obj"))
+            ms = _p50(once, n, warm=1)
+    finally:
+        eng.close()
+    return [{"name": f"export.scene_{blocks}blocks_{tris}tris_glb_obj_p50", "value": ms, "unit": "ms",
+             "target": "<= 1000"}]
 
 
 if __name__ == "__main__":  # pragma: no cover

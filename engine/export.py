@@ -147,8 +147,9 @@ def block_extras(e: int, p, tr, hi, scale: float) -> dict:
     }
 
 
-def block_items(engine) -> list[ExportBlock]:
-    """Every alive block (creation order): placed mesh, pivot, hierarchy parent, extras."""
+def block_items(engine, extras: bool = True) -> list[ExportBlock]:
+    """Every alive block (creation order): placed mesh, pivot, hierarchy parent, extras (left
+    empty with `extras=False`: OBJ has nowhere to put them)."""
     from buildingsketch.components import Hierarchy, Transform
     from buildingsketch.engine.placement import pivot, placed_mesh
 
@@ -160,7 +161,8 @@ def block_items(engine) -> list[ExportBlock]:
         origin = pivot(p) + np.asarray(tr.translation, dtype=np.float64)
         origin[1] = float(p.base_y) + float(tr.translation[1])
         items.append(ExportBlock(
-            name=f"block_{e}_{p.block_type}", mesh=placed_mesh(p, tr), extras=block_extras(e, p, tr, hi, scale),
+            name=f"block_{e}_{p.block_type}", mesh=placed_mesh(p, tr),
+            extras=block_extras(e, p, tr, hi, scale) if extras else {},
             origin=tuple(float(x) for x in origin), key=int(e),
             parent=None if hi is None or hi.parent is None else int(hi.parent), wall=wall_kind(p.appearance)))
     return items
@@ -238,6 +240,14 @@ _PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
 _PARTS_CACHE_FACES = 2_000_000  # bound on the memo (about 100 MB of arrays at most)
 _PARTS_CACHED_FACES = 0
 _PARTS_LOCK = threading.Lock()
+
+
+def clear_cache() -> None:
+    """Forget the memoized preparations (benchmarks time a cold export)."""
+    global _PARTS_CACHED_FACES
+    with _PARTS_LOCK:
+        _PARTS_CACHE.clear()
+        _PARTS_CACHED_FACES = 0
 
 
 def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[Part]:
@@ -483,6 +493,6 @@ def write_obj(engine, path) -> None:
     path = os.fspath(path)
     stem = os.path.splitext(os.path.basename(path))[0]
     mtl_name = stem + ".mtl"
-    obj, mtl = meshes_to_obj_text(block_items(engine), scale=float(engine.config.model_scale), mtllib=mtl_name)
+    obj, mtl = meshes_to_obj_text(block_items(engine, extras=False), scale=float(engine.config.model_scale), mtllib=mtl_name)
     write_atomic(os.path.join(os.path.dirname(os.path.abspath(path)), mtl_name), mtl.encode("utf-8"))
     write_atomic(path, obj.encode("utf-8"))

@@ -216,7 +216,7 @@ def test_material_seams_split_parts():
 def test_export_is_deterministic(make_engine):
     eng = _scene(make_engine)
     a = export.meshes_to_glb_bytes(export.block_items(eng), 100.0)
-    export._PARTS_CACHE.clear()
+    export.clear_cache()
     b = export.meshes_to_glb_bytes(export.block_items(eng), 100.0)
     assert a == b
     assert export.meshes_to_obj_text(export.block_items(eng), 100.0) == export.meshes_to_obj_text(export.block_items(eng), 100.0)
