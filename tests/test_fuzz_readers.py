@@ -296,3 +296,33 @@ def test_scene_wrong_types(tmp_path, scene_doc, where, value, depth):
     ps = paths(doc)
     bad = replaced(doc, ps[where % len(ps)], value)
     load(tmp_path / "x.bsscene", deep_msgpack(msgpack.packb(bad, use_bin_type=True), depth), reg)
+
+
+# any sequence of well-formed entries must run: actions on blocks that were never made, were
+# deleted, or are undone are that entry's rejection, never a crash
+entry_strategy = st.one_of(
+    st.builds(lambda cx, cz: {"strokes": [square(cx=cx, cz=cz).tolist()]}, st.sampled_from([0.0, 0.3]), st.sampled_from([0.0, 0.3])),
+    st.builds(lambda b, by: {"action": "move", "block": b, "by": by}, st.integers(1, 6),
+              st.sampled_from([[0.1, 0.0, 0.0], [0.0, -5.0, 0.0], [0.0, 0.0, 999.0]])),
+    st.builds(lambda b, y: {"action": "rotate", "block": b, "yaw_deg": y}, st.integers(1, 6), st.sampled_from([15.0, -720.0, 1e8])),
+    st.builds(lambda b: {"action": "delete", "block": b}, st.integers(1, 6)),
+    st.builds(lambda b, w: {"action": "appearance", "block": b, "appearance": {"window": w}}, st.integers(1, 6),
+              st.sampled_from(["arched", "none"])),
+    st.sampled_from([{"action": "undo"}, {"action": "redo"}]))
+
+
+@settings(FUZZ, max_examples=25)
+@given(blocks=st.lists(entry_strategy, min_size=1, max_size=6))
+def test_sketch_action_sequences_run(tmp_path, blocks):
+    from buildingsketch.engine.runner import run_entries
+
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"blocks": blocks}))
+    eng = Engine(Config(generation_worker=False), registry=FUZZ_REGISTRY, recognizer=ToyRecognizer())
+    try:
+        run_entries(eng, _parse_sketch(str(p)))
+        eng.digest()
+        assert not eng.errors, eng.errors
+        assert all(r.entry <= len(blocks) for r in eng.session.rejected)
+    finally:
+        eng.close()
