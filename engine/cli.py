@@ -135,6 +135,44 @@ def cmd_sketch(args) -> int:
         res.engine.close()
 
 
+def cmd_export(args) -> int:
+    """model.glb and/or model.obj + model.mtl (docs/outputs.md) of a saved scene, or of a
+    recording replayed headless; nothing else is written."""
+    from buildingsketch.engine import export
+
+    src, res = args.file, None
+    if src.endswith(".bsscene"):
+        from buildingsketch.engine.scene import load_scene
+
+        engine = load_scene(src)
+    elif src.endswith((".bsrec", ".jsonl")):
+        from buildingsketch.engine.runner import replay
+
+        res = replay(src)
+        engine = res.engine
+    else:
+        raise CLIError(f"{src}: not a scene (.bsscene) or a recording (.bsrec, .jsonl)")
+    try:
+        written = []
+        try:
+            os.makedirs(args.out, exist_ok=True)
+            for fmt in dict.fromkeys(args.format or ("glb", "obj")):
+                if fmt == "glb":
+                    export.write_glb(engine, os.path.join(args.out, "model.glb"))
+                    written.append("model.glb")
+                else:
+                    export.write_obj(engine, os.path.join(args.out, "model.obj"))
+                    written += ["model.obj", "model.mtl"]
+        except OSError as e:
+            raise CLIError(f"{args.out}: cannot write ({e.strerror})") from None
+        print(f"{len(engine.blocks())} block(s) exported to {args.out}/: {', '.join(written)}")
+        for w in (res.warnings if res is not None else ()):
+            print(f"  warning: {w}")
+        return _failed(res) if res is not None else 0
+    finally:
+        engine.close()
+
+
 def cmd_plugins(args) -> int:
     from buildingsketch.engine.plugin_api import default_registry
 
@@ -193,6 +231,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--render", action="store_true")
     p.set_defaults(fn=cmd_sketch)
+    p = sub.add_parser("export", help="write model.glb / model.obj of a .bsscene, or of a replayed .bsrec / .jsonl")
+    p.add_argument("file", metavar="SCENE_OR_RECORDING")
+    p.add_argument("--format", action="append", choices=("glb", "obj"),
+                   help="glb or obj (obj writes model.mtl too); repeat for both; default both")
+    p.add_argument("--out", required=True)
+    p.set_defaults(fn=cmd_export)
     p = sub.add_parser("plugins", help="list registered block types")
     p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_plugins)

@@ -210,3 +210,40 @@ def test_blender_imports_blocks_hierarchy_and_closed_meshes(demo, tmp_path):
         # the OBJ shares positions per block: closed as imported
         assert o["boundary"] == o["over_two"] == 0
     assert res["obj_roughness"]["glass"] == pytest.approx(0.05, abs=1e-3)  # Pr, not guessed from Ns
+
+
+# -- `buildingsketch export` -----------------------------------------------------------------
+
+def test_cli_export_of_a_scene_and_of_a_recording(demo, tmp_path, capsys):
+    """The replayed recording exports the very bytes the demo wrote; the saved scene the same
+    geometry, nodes and tree (a loaded scene numbers its blocks anew, so names and ids differ)."""
+    import pygltflib
+
+    from buildingsketch.engine import cli
+
+    out, _, _ = demo
+    assert cli.main(["export", str(out / "scene.bsscene"), "--format", "glb", "--out", str(tmp_path / "a")]) == 0
+    assert sorted(os.listdir(tmp_path / "a")) == ["model.glb"]
+    a, b = pygltflib.GLTF2.load(str(tmp_path / "a" / "model.glb")), pygltflib.GLTF2.load(str(out / "model.glb"))
+    assert a.binary_blob() == b.binary_blob()
+    assert [(n.translation, n.children, n.name.split("_")[-1]) for n in a.nodes] == \
+        [(n.translation, n.children, n.name.split("_")[-1]) for n in b.nodes]
+    assert "7 block(s) exported" in capsys.readouterr().out
+    assert cli.main(["export", cli.demo_session_path(), "--format", "obj", "--out", str(tmp_path / "b")]) == 0
+    assert sorted(os.listdir(tmp_path / "b")) == ["model.mtl", "model.obj"]
+    for f in ("model.obj", "model.mtl"):
+        assert (tmp_path / "b" / f).read_bytes() == (out / f).read_bytes()
+
+
+def test_cli_export_bad_input_is_one_line(tmp_path, capsys):
+    from buildingsketch.engine import cli
+
+    for args in (["export", str(tmp_path / "none.bsscene"), "--out", str(tmp_path / "o")],
+                 ["export", str(tmp_path / "model.stl"), "--out", str(tmp_path / "o")]):
+        assert cli.main(args) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("buildingsketch: error: "), err
+    bad = tmp_path / "x.bsscene"
+    bad.write_bytes(b"\x00not msgpack")
+    assert cli.main(["export", str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
