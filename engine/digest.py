@@ -23,11 +23,11 @@ def q(x) -> Any:
     if isinstance(x, bool) or x is None or isinstance(x, str):
         return x
     if isinstance(x, (int, np.integer)):
-        return int(x)
+        return int(x) if -(1 << 63) <= int(x) < (1 << 63) else str(int(x))  # msgpack ints are 64-bit
     if isinstance(x, (float, np.floating)):
         v = float(x)
-        if not np.isfinite(v):
-            return str(v)
+        if not np.isfinite(v) or abs(v) >= 1e15:  # beyond any workspace: exact text, not a 64-bit int
+            return repr(v)
         return int(round(v / QUANTUM)) or 0  # or 0: -0 and 0 are one value
     if isinstance(x, np.ndarray):
         return q(x.tolist())

@@ -99,7 +99,8 @@ def scene_bytes(engine) -> bytes:
     strokes = []
     for e, st in engine.strokes(states=("done", "consumed")):
         strokes.append({"id": e, "order": st.order, "state": st.state, "hand": st.hand, "closed": st.closed,
-                        "points": _arr(st.points), "raw": _arr(st.raw), "times": _arr(st.times)})
+                        "points": _arr(st.points), "raw": _arr(st.raw), "times": _arr(st.times),
+                        "rejected": bool(st.rejected)})
     blocks = []
     with engine.active():
         for e in s.blocks:
@@ -113,11 +114,12 @@ def scene_bytes(engine) -> bytes:
                 "top_y": float(p.top_y), "confidence": float(p.confidence), "strokes": list(p.stroke_ids),
                 "appearance": p.appearance.as_dict(), "timings_ms": dict(p.timings_ms),
                 "translation": list(tr.translation), "yaw": float(tr.yaw), "parent": hi.parent, "tree": hi.tree,
-                "entry": int(p.entry)})
+                "entry": int(p.entry), "attached_to": hi.attached_to})
     doc = {"format": FORMAT, "version": list(VERSION), "config": engine.config.to_dict(),
            "appearance": s.appearance.as_dict(), "pending": list(s.pending_strokes),
            "entry_counter": s.entry_counter, "strokes": strokes, "blocks": blocks,
-           "rejected": [{"entry": r.entry, "reason": r.reason, "strokes": list(r.stroke_ids)} for r in s.rejected]}
+           "rejected": [{"entry": r.entry, "reason": r.reason, "strokes": list(r.stroke_ids), "kind": r.kind}
+                        for r in s.rejected]}
     return msgpack.packb(doc, use_bin_type=True)
 
 
@@ -195,7 +197,7 @@ def _fill(eng, doc: dict) -> None:
                 raise SceneError(f"{what}: {len(points)} points but {len(times)} times")
             st = Stroke(points, times, hand=str(d["hand"]), state=str(d["state"]),
                         raw=_unarr(d["raw"], f"{what} raw points", 2, 3, "f"), closed=bool(d["closed"]),
-                        order=int(d["order"]))
+                        order=int(d["order"]), rejected=bool(d.get("rejected", False)))
             ids[int(d["id"])] = esper.create_entity(st)
             s.stroke_counter = max(s.stroke_counter, st.order)
         for d in doc.get("blocks", []):
@@ -215,6 +217,7 @@ def _fill(eng, doc: dict) -> None:
             hi = esper.component_for_entity(bids[int(d["id"])], Hierarchy)
             hi.parent = bids.get(d["parent"]) if d["parent"] is not None else None
             hi.tree = bids.get(int(d["tree"]), 0)
+            hi.attached_to = bids.get(d.get("attached_to")) if d.get("attached_to") is not None else None
         for e in s.blocks:
             hi = esper.component_for_entity(e, Hierarchy)
             if hi.parent is not None:
@@ -225,6 +228,7 @@ def _fill(eng, doc: dict) -> None:
         s.pending_strokes = [ids[i] for i in doc.get("pending", []) if i in ids]
         s.appearance = Appearance(**doc.get("appearance", {}))
         s.entry_counter = int(doc.get("entry_counter", 0))
-        s.rejected = [Rejection(int(r["entry"]), str(r["reason"]), tuple(ids[i] for i in r["strokes"] if i in ids))
-                      for r in doc.get("rejected", [])]
-        s.redraw.extend(s.blocks)
+        s.rejected = [Rejection(int(r["entry"]), str(r["reason"]), tuple(ids[i] for i in r["strokes"] if i in ids),
+                                str(r.get("kind", "rejected"))) for r in doc.get("rejected", [])]
+        # the hierarchy system renews support and floating flags from contact on the next frame
+        s.dirty_blocks.extend(s.blocks)

@@ -287,6 +287,7 @@ class SceneStroke(Struct):
     points: ArrayRec
     raw: ArrayRec
     times: ArrayRec
+    rejected: bool = False
 
 
 class SceneBlock(Struct):
@@ -309,12 +310,14 @@ class SceneBlock(Struct):
     parent: Id | None
     tree: Id
     entry: Annotated[int, Meta(ge=0, le=1 << 40)] = 0
+    attached_to: Id | None = None
 
 
 class SceneRejection(Struct):
     entry: Annotated[int, Meta(ge=0, le=1 << 40)]
     reason: Annotated[str, Meta(max_length=10_000)]
     strokes: Annotated[list[Id], Meta(max_length=100_000)]
+    kind: Literal["unrecognized", "rejected", "plugin_error", "action"] = "rejected"
 
 
 class SceneDoc(Struct):

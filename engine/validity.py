@@ -38,6 +38,8 @@ def plain_data(obj: Any, _depth: int = 0, _count: list | None = None) -> Any:
     if isinstance(obj, np.bool_):
         return bool(obj)
     if isinstance(obj, (int, np.integer)):
+        if not -(1 << 63) <= int(obj) < (1 << 63):  # msgpack (recordings, scenes) holds 64-bit ints
+            raise _NotPlain(f"params hold an integer beyond 64 bits ({int(obj)})")
         return int(obj)
     if isinstance(obj, (float, np.floating)):
         v = float(obj)

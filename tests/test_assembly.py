@@ -322,3 +322,30 @@ def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_p
     assert hip["base_y"] == pytest.approx(mass["top_y"], abs=1e-6)
     assert [(x["entry"], x["kind"]) for x in rep["rejected"]] == [(6, "action")]
     assert "entry 9" in rep["rejected"][0]["reason"]
+
+
+def test_a_saved_scene_loads_to_the_same_digest_and_keeps_assembly_state(tmp_path):
+    from buildingsketch.engine.cli import demo_session_path
+    from buildingsketch.engine.input.frames import InputFrame
+    from buildingsketch.engine.runner import replay
+    from buildingsketch.engine.scene import load_scene, save_scene
+
+    res = replay(demo_session_path())
+    try:
+        eng = res.engine
+        (b1, _), = eng.blocks()[:1]
+        move_target = b1
+        from buildingsketch.engine.actions import move_block
+
+        move_block(eng, move_target, by=(0.0, 0.0, 0.05))
+        eng.step(InputFrame(t=eng.session.frame.t + 1 / 90))
+        want = eng.digest()
+        save_scene(eng, tmp_path / "s.bsscene")
+    finally:
+        res.engine.close()
+    with load_scene(tmp_path / "s.bsscene") as again:
+        assert again.digest() == want
+        again.step(InputFrame(t=100.0))
+        assert again.digest() == want  # the trees renewed from contact are the saved ones
+        roofs = [e for e, p in again.blocks() if p.block_type in ("hip", "gable", "dome")]
+        assert all(again.component(e, Hierarchy).parent is not None for e in roofs)
