@@ -17,6 +17,7 @@ GROUPS = {
     "input": "buildingsketch.engine.bench_input",
     "recognition": "buildingsketch.engine.bench_recognition",
     "generation": "buildingsketch.engine.bench_generation",
+    "session": "buildingsketch.engine.bench_session",
 }
 
 
