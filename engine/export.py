@@ -226,6 +226,9 @@ def prepare_parts(mesh: Mesh, origin=(0.0, 0.0, 0.0), scale: float = 1.0,
             _PARTS_CACHE.move_to_end(key)
             return hit
     parts = _prepare_parts(mesh, origin, scale, crease_deg)
+    for p in parts:  # shared through the memo: read-only
+        for a in (p.positions, p.normals, p.uvs, p.indices, p.source):
+            a.flags.writeable = False
     with _PARTS_LOCK:
         if key not in _PARTS_CACHE:
             _PARTS_CACHE[key] = parts
@@ -237,7 +240,7 @@ def prepare_parts(mesh: Mesh, origin=(0.0, 0.0, 0.0), scale: float = 1.0,
 
 
 _PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
-_PARTS_CACHE_FACES = 2_000_000  # bound on the memo (about 100 MB of arrays at most)
+_PARTS_CACHE_FACES = 1_000_000  # bound on the memo: about 50 bytes per face, 50 MB at most
 _PARTS_CACHED_FACES = 0
 _PARTS_LOCK = threading.Lock()
 
