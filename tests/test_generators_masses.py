@@ -179,3 +179,22 @@ def test_deterministic():
     assert a.mesh.vertices.tobytes() == b.mesh.vertices.tobytes()
     assert a.mesh.materials.tobytes() == b.mesh.materials.tobytes()
     assert msgpack.packb(a.params) == msgpack.packb(b.params)
+
+
+def test_a_crenellated_outline_keeps_the_window_budget():
+    """128 short facades each wanted a window per floor (959 windows, 250 ms): the budget is
+    the block's, so the widest facades keep theirs and the mesh stays valid."""
+    from buildingsketch.engine.geometry import facade
+    from meshchecks import assert_valid_mesh
+
+    k, pts = 64, []
+    for i in range(k):
+        r = 0.1 if i % 2 == 0 else 0.09
+        for a in (2 * np.pi * i / k, 2 * np.pi * (i + 0.5) / k):
+            pts.append((r * np.cos(a), r * np.sin(a)))
+    top = np.array(pts)[::-1]
+    st = facade.Style.from_appearance({"floor_height": 3.0, "window": "rect", "wall": "brick"}, 100.0)
+    mesh, info = facade.build_mass(top, top, 0.0, 0.3, st)
+    assert 0 < info["windows"] <= facade.MAX_OPENINGS
+    assert info["windowless_facades"] > 0
+    assert_valid_mesh(mesh)

@@ -103,7 +103,7 @@ def _run_vertices(edges, n):
     return np.array([edges[0]] + [(e + 1) % n for e in edges], dtype=np.int64)
 
 
-def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w):
+def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w, skip=None):
     """Vectorised tile layout. Each run gets n = floor(L / spacing) tiles (L at mid-height), at
     the same relative positions on every floor (window columns stay aligned on tilted facades),
     at heights y0 + (f + y_frac) * fh. Returns a dict of arrays: origin, t, u, n (N, 3),
@@ -114,6 +114,8 @@ def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w):
     ys = y0 + (np.arange(floors) + y_frac) * fh
     lam = ((ys - y0) / H)[:, None, None]  # (F, 1, 1)
     for ri, edges in enumerate(runs):
+        if skip and ri in skip:
+            continue
         vid = _run_vertices(edges, nv)
         b, tp = base[vid], top[vid]
         mid = 0.5 * (b + tp)
@@ -172,6 +174,34 @@ def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w):
         else:
             out[k] = np.zeros((0, 3)) if k in ("origin", "t", "u", "n") else np.zeros(0)
     return out
+
+
+def tile_counts(base, top, runs, spacing, min_w) -> tuple[np.ndarray, np.ndarray]:
+    """Per run: how many tiles tile_frames gives it (per floor) and their width, without laying
+    them out (cheap: decides the budget before the per-run work)."""
+    nv = len(base)
+    counts, widths = [], []
+    for edges in runs:
+        vid = _run_vertices(edges, nv)
+        b, tp = base[vid], top[vid]
+        lens = [float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) for q in (b, tp, 0.5 * (b + tp))]
+        n = _tiles(min(lens), spacing, min_w)
+        counts.append(n)
+        widths.append(lens[2] / n if n else 0.0)
+    return np.array(counts, dtype=np.int64), np.array(widths)
+
+
+def _over_budget(cost: np.ndarray, widths: np.ndarray, budget: int) -> set[int]:
+    """Runs left without windows so that the others fit in `budget` openings: the runs with the
+    widest tiles keep theirs (ties: the earlier run)."""
+    order = np.lexsort((np.arange(len(cost)), -widths))
+    used, skip = 0, set()
+    for i in order:
+        if cost[i] and used + cost[i] <= budget:
+            used += int(cost[i])
+        else:
+            skip.add(int(i))
+    return skip
 
 
 def _tiles(length: float, spacing: float, min_w: float) -> int:
@@ -247,11 +277,19 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     win_h = (0.6 if style.window == "arched" else 0.5) * fh
     y_frac = 0.35 + 0.5 * win_h / fh  # window centre height within its floor
     min_w = style.r(0.6)
-    tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w)
-    if len(tiles["width"]) > MAX_OPENINGS:
-        spacing *= len(tiles["width"]) / MAX_OPENINGS
-        tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w)
+    counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
+    skip = None
+    if counts.sum() * floors > MAX_OPENINGS:
+        spacing *= counts.sum() * floors / MAX_OPENINGS
         info["window_spacing_stretched"] = float(spacing * style.scale)
+        counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
+        if counts.sum() * floors > MAX_OPENINGS:
+            # many short facades (a crenellated outline) each keep a window per floor whatever
+            # the spacing: the budget is the block's, so the facades with the widest tiles keep
+            # theirs and the rest stay plain
+            skip = _over_budget(counts * floors, widths, MAX_OPENINGS)
+            info["windowless_facades"] = len(skip)
+    tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w, skip)
     door_tile = None
     if door:
         ground = np.nonzero((tiles["floor"] == 0) & (tiles["width"] >= style.r(1.5)))[0]
