@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.engine.geometry import csg, facade, fitting, strokes as sk
+from buildingsketch.engine.geometry import facade, fitting, strokes as sk
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.geometry.fitting import FitError
 from buildingsketch.engine.geometry.rejections import rejecting
@@ -163,10 +163,9 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
             if f < 1.0:
                 extra["tilt_scaled"] = f
                 tilts = [float(np.degrees(np.arctan(np.tan(np.radians(t)) * f))) for t in tilts]
+    # build_mass checks its own output, and the engine checks every generator's result again
+    # (engine/validity.py): no third check here
     mesh, info = facade.build_mass(outline, base_outline, base_y, top_y, style, door=base_y <= 1e-9, runs=runs)
-    problem = csg.mesh_problem(mesh, watertight=False)
-    if problem is not None:  # never expected: manifold3d output is checked on the way
-        raise Rejected(f"{kind} mesh is invalid: {problem}")
     params = {
         "kind": kind,
         "top_outline": _pts(outline),
