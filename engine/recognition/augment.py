@@ -10,7 +10,7 @@ harder noise (more tilt, jitter, drift, larger gaps) and, by convention, its own
 stroke, keeping per-point labels aligned.
 
 `negative(rng, sample_fn)` makes strokes that are *not* one block: two blocks' strokes at once,
-truncated loops, random smooth scribbles, bundles of random lines.
+truncated loops, deleting scribbles (back and forth), random smooth curves, bundles of lines.
 """
 from __future__ import annotations
 
@@ -240,7 +240,7 @@ def negative(rng: np.random.Generator, sample_fn, n_types: int) -> list[np.ndarr
     clean template sample of registered type i (0 <= i < n_types)."""
     kind = rng.random()
     centre = np.array([rng.uniform(-0.3, 0.3), rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3)])
-    if kind < 0.4 and n_types >= 2:
+    if kind < 0.35 and n_types >= 2:
         # two blocks at once: the top/profile of one type plus the strokes of another
         i, j = rng.choice(n_types, 2, replace=False)
         a, ca = sample_fn(int(i), rng)
@@ -269,6 +269,20 @@ def negative(rng: np.random.Generator, sample_fn, n_types: int) -> list[np.ndarr
         m = max(4, int(n * rng.uniform(0.4, 0.65)))
         st = int(rng.integers(0, max(1, n - m)))
         strokes = [s[st:st + m]]
+    elif kind < 0.65:
+        # a deleting scribble (stroke language: 4+ reversals within a small area): a smooth
+        # back-and-forth whose swing is much larger than its advance, 2-6 overlapping passes
+        size = rng.uniform(0.03, 0.25)
+        k = rng.uniform(2.5, 8.0)
+        n = int(rng.integers(80, 400))
+        t = np.linspace(0, 1, n)
+        sway = size / 2 * np.sin(2 * np.pi * k * t) * (1 + 0.2 * rng.normal(size=1))
+        adv = size * rng.uniform(0.1, 0.6) * (t + 0.2 * np.sin(2 * np.pi * rng.uniform(0.5, 2) * t))
+        e1, e2 = rng.normal(size=3), rng.normal(size=3)
+        e1 /= np.linalg.norm(e1)
+        e2 -= e2.dot(e1) * e1
+        e2 /= np.linalg.norm(e2)
+        strokes = [centre + sway[:, None] * e1 + adv[:, None] * e2]
     elif kind < 0.85:
         # random smooth scribbles, 1-3 strokes
         size = rng.uniform(0.05, 0.5)

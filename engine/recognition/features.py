@@ -121,6 +121,73 @@ def _index_arrays(oc: tuple) -> tuple:
     return r
 
 
+UNIFORM = 200  # points of the arc-length resampling that precedes smoothing
+DECLUTTER = (0.0025, 0.012)  # block size: at least 2.5 mm or 1.2% of the drawing's extent
+
+
+def _declutter(allp, sizes, starts, ends, sid):
+    """Average blocks of m consecutive samples, m = the spacing wanted (DECLUTTER) / the median
+    sample spacing. Dense tracker samples (240 Hz, a pause at a corner) are mostly jitter, and
+    jitter would inflate the arc length that the resampling below follows; a sparse polyline
+    (m = 1) is left as it is. Averaging in time is what a hand's samples need; the spacing in
+    space makes it the same for every sampling rate."""
+    N = len(allp)
+    if N < 16:
+        return allp, sizes, starts, ends, sid
+    # the hand's own progress per sample: over 8 samples, so that jitter (which does not grow
+    # with the span) does not pass for motion
+    d = np.sqrt(_rows_norm2(allp[8:] - allp[:-8])) * 0.125
+    ext = float((allp.max(axis=0) - allp.min(axis=0)).max())
+    want = max(DECLUTTER[0], DECLUTTER[1] * ext)
+    m = int(want / max(float(np.median(d)), 1e-9))
+    if m < 2:
+        return allp, sizes, starts, ends, sid
+    m = min(m, 16)
+    local = np.arange(N) - starts[sid]
+    nb = (sizes + m - 1) // m  # blocks per stroke
+    boff = np.zeros(len(sizes), dtype=np.int64)
+    np.cumsum(nb[:-1], out=boff[1:])
+    gid = boff[sid] + local // m
+    cnt = np.bincount(gid).astype(np.float64)
+    out = np.stack([np.bincount(gid, allp[:, k]) / cnt for k in range(3)], 1)
+    # keep each stroke's first and last sample: where a stroke starts and ends matters
+    out[boff] = allp[starts]
+    out[boff + nb - 1] = allp[ends]
+    nst = boff
+    return out, nb, nst, nst + nb - 1, np.repeat(np.arange(len(sizes)), nb)
+
+
+def _uniform(allp, sizes, starts, ends, sid):
+    """Resample every stroke by arc length, UNIFORM points shared by path length (at least 2
+    per stroke; a stroke of one point stays one point)."""
+    n = len(sizes)
+    seg = np.sqrt(_rows_norm2(allp[1:] - allp[:-1]))
+    if n > 1:
+        seg[starts[1:] - 1] = 0.0
+    cs = np.empty(len(allp))
+    cs[0] = 0.0
+    np.cumsum(seg, out=cs[1:])
+    lengths = cs[ends] - cs[starts]
+    tot = float(lengths.sum())
+    if tot <= 0:
+        return allp, sizes, starts, ends, sid
+    cnt = np.where(sizes > 1, np.maximum(2, np.round(lengths * (UNIFORM / tot))), 1).astype(np.int64)
+    gap = 1.0 + tot
+    off = np.arange(n) * gap
+    ii = np.arange(len(allp))
+    xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # strictly increasing across strokes
+    nsid = np.repeat(np.arange(n), cnt)
+    nst = np.zeros(n, dtype=np.int64)
+    np.cumsum(cnt[:-1], out=nst[1:])
+    local = np.arange(int(cnt.sum())) - nst[nsid]
+    frac = local / np.maximum(cnt - 1, 1)[nsid]
+    tq = off[nsid] + lengths[nsid] * frac + starts[nsid] * 1e-12 + np.where(frac >= 1, (sizes - 1)[nsid] * 1e-12, 0.0)
+    out = np.empty((len(tq), 3))
+    for k in range(3):
+        out[:, k] = np.interp(tq, xp, allp[:, k])
+    return out, cnt, nst, nst + cnt - 1, nsid
+
+
 def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
     recognise (no points, no extent, too many strokes). (Written for few numpy calls: this is
@@ -138,7 +205,14 @@ def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | Non
     np.cumsum(sizes[:-1], out=starts[1:])
     ends = starts + sizes - 1
     sid = np.repeat(np.arange(n), sizes)
-    # light smoothing against jitter: 5-point moving average within each stroke
+    # invariance to sampling: first resample every stroke by arc length at one spacing for the
+    # whole drawing (UNIFORM points in all), so a square given as its 5 corners, drawn with a
+    # mouse at 60 Hz or tracked at 240 Hz looks the same to everything below
+    allp, sizes, starts, ends, sid = _declutter(allp, sizes, starts, ends, sid)
+    allp, sizes, starts, ends, sid = _uniform(allp, sizes, starts, ends, sid)
+    N = len(allp)
+    # light smoothing against jitter: 5-point moving average within each stroke (about 2% of
+    # the drawing's path length, whatever the input's sampling)
     ii = np.arange(N)
     lo = np.maximum(ii - 2, starts[sid])
     hi = np.minimum(ii + 2, ends[sid])
@@ -246,3 +320,12 @@ def segment_features(points: np.ndarray) -> np.ndarray:
     dev = np.minimum(np.linalg.norm(p[None] - 0.5 * (pa + pb), axis=2) / d, 2.0)
     feats.append(np.stack([cosang, ratio, dev], -1).transpose(1, 0, 2).reshape(n, 3 * k))
     return np.concatenate(feats, axis=1).astype(np.float32)
+
+
+def declutter_stroke(p: np.ndarray) -> np.ndarray:
+    """`_declutter` for one stroke (N, 3)."""
+    n = len(p)
+    if n < 16:
+        return p
+    z = np.zeros(1, dtype=np.int64)
+    return _declutter(p, np.array([n]), z, np.array([n - 1]), np.zeros(n, dtype=np.int64))[0]

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from buildingsketch.engine.recognition import features as F
+from buildingsketch.engine.recognition import geometry as G
 from buildingsketch.engine.recognition import straw
 
 NONE_CLASS = "__none__"
@@ -45,6 +46,12 @@ class Prediction:
     label: str | None
     confidence: float
     scores: dict[str, float] = field(default_factory=dict)
+    # one line for the user: the two closest types and, for a rejection, what was missing
+    reason: str = ""
+
+
+MASS_TYPES = ("cuboid", "cylinder", "freeform")
+OPEN_GAP = 0.3  # end-to-start distance / length above which an outline is open, not a mass
 
 
 def _session(path: Path, threads: int):
@@ -147,6 +154,8 @@ class Recognizer:
         self.threshold = float(self._meta.get("threshold", 0.5))
         self._trained = {n: np.asarray(w, dtype=np.float32) for n, w in
                          zip(self._meta["classes"], self._meta["weights"])}
+        arb = self._meta.get("arbiter")
+        self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
         seg = self.dir / "segmenter.onnx"
         self._seg = _session(seg, threads) if seg.exists() else None
         self._warm_up()
@@ -212,14 +221,25 @@ class Recognizer:
                 rows.append(p if p is not None else np.full(int(self._meta["dim"]), np.nan, np.float32))
                 self.prototype_source[t.name] = "template" if p is not None else "failed"
         rows.append(self._trained[NONE_CLASS])
+        # the mass types the arbiter knows, by their index among the registered types
+        self._mass_idx = None
+        if self.arbiter is not None and all(n in self.names for n in self.arbiter.classes):
+            self._mass_idx = np.array([self.names.index(n) for n in self.arbiter.classes])
         self._W = np.stack(rows).astype(np.float32) if rows else np.zeros((0, int(self._meta["dim"])), np.float32)
         self._valid = np.isfinite(self._W).all(axis=1)
         self._W[~self._valid] = 0.0
         self._WT = np.ascontiguousarray((self.scale * self._W).T)  # scaled, for one matmul
         self._mask = np.where(self._valid, 0.0, -np.inf).astype(np.float32)[None]
 
-    def _empty(self) -> Prediction:
-        return Prediction(None, 0.0, {n: 0.0 for n in self.names})
+    def _empty(self, st=None) -> Prediction:
+        if not self.names:
+            why = "unrecognized: no block types are installed"
+        elif st is not None and len([s for s in st if len(s)]) > F.MAX_STROKES:
+            why = (f"unrecognized: {len(st)} strokes; a block is at most {F.MAX_STROKES} "
+                   "(press Generate after each block)")
+        else:
+            why = "unrecognized: nothing to recognize (no stroke with any extent)"
+        return Prediction(None, 0.0, {n: 0.0 for n in self.names}, why)
 
     def probabilities(self, emb: np.ndarray) -> np.ndarray:
         """(K, n_types + 1) softmax over registered types plus the background class."""
@@ -234,32 +254,64 @@ class Recognizer:
         st = F.as_strokes(strokes)
         f = F.classifier_features(st, self.seq)
         if f is None or not self.names:
-            return self._empty()
+            return self._empty(st)
         e = self._sess.run(None, {self._in: f[None]})[0]
-        return self._decide(self.probabilities(e)[0])
+        return self._decide(self.probabilities(e)[0], st)
 
-    def _decide(self, p: np.ndarray) -> Prediction:
+    def _second_opinion(self, p: np.ndarray, st) -> tuple[np.ndarray, np.ndarray | None]:
+        """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the
+        mass types among them: a rough quadrilateral's rectangle fit outweighs a rounded
+        corner, a hexagon's six corners an oval look. Other types' scores are unchanged."""
+        if self._mass_idx is None:
+            return p, None
+        pm = p[self._mass_idx]
+        tot = float(pm.sum())
+        if tot < 0.02:  # not a mass: save the fits (they are a third of the run time)
+            return p, None
+        geo = G.outline_features(st)
+        if geo is None:
+            return p, None
+        q = self.arbiter.probs(self.arbiter.inputs(geo, pm))
+        p = p.copy()
+        p[self._mass_idx] = tot * q
+        return p, geo
+
+    def _decide(self, p: np.ndarray, st=None) -> Prediction:
+        geo = None
+        if st is not None:
+            p, geo = self._second_opinion(p, st)
         pl = p.tolist()
         scores = dict(zip(self.names, pl))
         k = int(np.argmax(p[:-1]))
         conf = pl[k]
         label = self.names[k] if conf >= self.threshold else None
-        return Prediction(label, min(max(conf, 0.0), 1.0), scores)
+        extra = None
+        if label in MASS_TYPES and geo is not None and geo[2] > OPEN_GAP:
+            label = None  # a mass needs a closed outline (the stroke language allows ~10% gaps)
+        elif label in MASS_TYPES and st is not None and len(st) > 1:
+            extra = _not_downward(st)
+            if extra:
+                label = None  # a mass is one outline plus downward strokes, nothing else
+        if label is None and geo is None and st:
+            geo = G.outline_features(st)  # for the hint only (rejections are rare)
+        reason = _reason(label, scores, pl[-1], st, geo, self.threshold, extra)
+        return Prediction(label, min(max(conf, 0.0), 1.0), scores, reason)
 
     def predict_many(self, samples) -> list[Prediction]:
         feats, idx = [], []
         out: list[Prediction | None] = [None] * len(samples)
         for i, s in enumerate(samples):
-            f = F.classifier_features(F.as_strokes(s), self.seq)
+            st = F.as_strokes(s)
+            f = F.classifier_features(st, self.seq)
             if f is None:
-                out[i] = self._empty()
+                out[i] = self._empty(st)
             else:
                 feats.append(f)
-                idx.append(i)
+                idx.append((i, st))
         if feats:
             P = self.probabilities(self.embed(feats))
-            for i, p in zip(idx, P):
-                out[i] = self._decide(p)
+            for (i, st), p in zip(idx, P):
+                out[i] = self._decide(p, st)
         return out  # type: ignore[return-value]
 
     def segment(self, points, clean: bool = True) -> np.ndarray:
@@ -301,6 +353,86 @@ class Recognizer:
             self._hashes = {p.name: _sha256(p) for p in sorted(self.dir.glob("*"))
                             if p.suffix in (".onnx", ".json") and p.name != "metrics.json"}
         return dict(self._hashes)
+
+
+def _reversals(s: np.ndarray) -> int:
+    """Direction reversals along the stroke's main axis (a scribble has many): turns of the
+    position along that axis by more than 15% of its range (hysteresis, so jitter is not one)."""
+    if len(s) < 8:
+        return 0
+    c = s - s.mean(axis=0)
+    ax = np.linalg.svd(c[:: max(1, len(c) // 64)], full_matrices=False)[2][0]
+    u = np.interp(np.linspace(0, len(c) - 1, 120), np.arange(len(c)), c @ ax)
+    h = 0.15 * float(np.ptp(u))
+    n, hi, lo, direction = 0, u[0], u[0], 0
+    for x in u[1:]:
+        hi, lo = max(hi, x), min(lo, x)
+        if direction >= 0 and x < hi - h:  # turned down
+            n += direction > 0
+            direction, lo = -1, x
+        elif direction <= 0 and x > lo + h:  # turned up
+            n += direction < 0
+            direction, hi = 1, x
+    return n
+
+
+def _not_downward(st) -> str | None:
+    """Why the strokes besides a mass's outline (the highest) are not its downward strokes, or
+    None if they are: each must run mostly down (the stroke language: vertical or tilted up to
+    ~15 degrees) and start near the outline."""
+    st = [s for s in st if len(s) >= 2]
+    if len(st) < 2:
+        return None
+    top = max(st, key=lambda s: float(s[:, 1].mean()))
+    size = float(np.ptp(top[:, [0, 2]], axis=0).max())
+    sub = top[:: max(1, len(top) // 64)]
+    for s in st:
+        if s is top:
+            continue
+        ext = np.ptp(s, axis=0)
+        if ext[1] < 0.8 * float(np.hypot(ext[0], ext[2])):
+            return "besides the outline there is a stroke that does not go down: one block per Generate"
+        hi = s[int(np.argmax(s[:, 1]))]
+        if float(np.sqrt(((sub - hi) ** 2).sum(axis=1)).min()) > 0.25 * size + 0.01:
+            return "a downward stroke does not start at the outline"
+    return None
+
+
+def _reason(label, scores: dict, p_none: float, st, geo, threshold: float, extra: str | None = None) -> str:
+    """One line for the user: for a label, the runner-up; for a rejection, the two closest
+    types and what was missing (from the outline fits where there is an outline)."""
+    ranked = sorted(scores.items(), key=lambda kv: -kv[1])
+    if not ranked:
+        return ""
+    (a, pa), (b, pb) = ranked[0], (ranked[1] if len(ranked) > 1 else ("-", 0.0))
+    if label is not None:
+        return f"{label} {pa:.2f} (next: {b} {pb:.2f})"
+    closest = f"closest {a} {pa:.2f}, {b} {pb:.2f}"
+    st = [s for s in (st or []) if len(s) >= 2]
+    masses = [n for n in (a, b) if n in MASS_TYPES]
+    hint = extra
+    if hint is not None:
+        pass
+    elif geo is not None and geo[2] > 0.2 and (masses or geo[1] > 0.85):
+        # (a flat curve lying horizontally can only be meant as a mass's outline)
+        hint = (f"looks like an open curve (the ends are {100 * geo[2]:.0f}% of its length apart): "
+                "close the loop for a mass")
+    elif geo is not None and masses and geo[1] < 0.8:
+        hint = "the outline is not horizontal: draw a mass's top outline flat, then the downward strokes"
+    elif st and max(_reversals(s) for s in st) >= 4:
+        hint = "looks like a scribble (a scribble deletes what it covers)"
+    elif len(st) >= 2:
+        boxes = [(s.min(axis=0), s.max(axis=0)) for s in st]
+        lo, hi = boxes[0]
+        apart = any(np.any(b0 > hi + 0.02) or np.any(b1 < lo - 0.02) for b0, b1 in boxes[1:])
+        if apart:
+            hint = "the strokes are apart: is it two blocks? press Generate after each block"
+    if hint is None:
+        if p_none > max(pa, 0.5):
+            hint = "it looks like none of the block types"
+        else:
+            hint = f"not sure between {a} and {b}: draw it larger and with clearer corners / curves"
+    return f"unrecognized ({closest}): {hint}"
 
 
 _CACHE: dict[tuple, Recognizer] = {}

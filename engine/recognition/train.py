@@ -1,9 +1,11 @@
 """Training for the recognizer and the segmenter (`buildingsketch train`; needs torch).
 
-    buildingsketch train [--out DIR] [--seed 0] [--quick] [--minutes 10] [--part all|classifier|segmenter]
+    buildingsketch train [--out DIR] [--seed 0] [--quick] [--minutes 10] [--human 0.5]
+                         [--part all|classifier|segmenter|arbiter|eval]
 
 1. Data, all from the registry: every registered type's template, augmented (augment.py, train
-   level); `__none__` negatives (augment.negative: two blocks at once, truncated outlines,
+   level), and for the built-ins a share (`--human`) drawn by the human drawing model instead
+   (human.py, train level); `__none__` negatives (augment.negative: two blocks at once, truncated outlines,
    scribbles, line bundles); and `--aux` (96) auxiliary shape families (random polylines and
    curves, half of them flattened into a horizontal, vertical or random plane; each family a
    fixed random shape plus per-sample variation). The auxiliary families
@@ -16,7 +18,9 @@
    the drawing order, global max feature 96, per-point head 144-48-3) on labelled top outlines
    (freeform 70%, cuboid and cylinder 15% each), zero-padded to 500 points with a mask
    (BuildingSketch §4.2).
-4. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
+4. The mass arbiter (geometry.py): a small MLP on outline fits + the LSTM's mass log-ratios,
+   fitted (scipy L-BFGS) on fresh samples against the exported LSTM.
+5. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
    confidence threshold on held-out samples plus negatives, evaluate on a separate held-out test
    set (its own seeds, harder noise) and write metrics.json, confusion.png and SHA256SUMS.
 Deterministic for a seed (single thread).
@@ -34,6 +38,7 @@ import numpy as np
 
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition import features as F
+from buildingsketch.engine.recognition import human
 from buildingsketch.engine.recognition.runtime import NONE_CLASS, clean_runs, model_dir
 
 DIM = 32
@@ -109,7 +114,7 @@ def _progress(it, total, desc, enabled=True):
 
 
 def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: int, n_neg: int,
-                         level: str, progress=True):
+                         level: str, progress=True, human_share: float = 0.0):
     """Lists of (features (T, 9), class index). Classes: registry names, __none__, aux_*."""
     types = list(reg)
     names = [t.name for t in types] + [NONE_CLASS]
@@ -119,6 +124,9 @@ def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: in
     jobs += [(len(types) + 1 + a, per_aux) for a in range(n_aux)]
 
     def sample_fn(i, rng):
+        # negatives are built from template and from human-drawn samples alike
+        if human_share > 0 and types[i].name in human.TYPES and rng.random() < human_share:
+            return human.draw(types[i].name, rng, "train")[0], types[i].category
         return types[i].template(rng), types[i].category
 
     X, Y = [], []
@@ -129,7 +137,9 @@ def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: in
         rng = np.random.default_rng([seed, 17, c])
         for _ in range(n):
             next(it, None)
-            if c < len(types):
+            if c < len(types) and human_share > 0 and types[c].name in human.TYPES and rng.random() < human_share:
+                s = human.draw(types[c].name, rng, "train")[0]  # the human drawing model (human.py)
+            elif c < len(types):
                 s = aug.augment(types[c].template(rng), rng, types[c].category, level)
             elif c == len(types):
                 s = aug.augment(aug.negative(rng, sample_fn, len(types)), rng, "other", level)
@@ -386,6 +396,102 @@ def export_models(emb, seg, out: Path, log=print):
     return worst
 
 
+# ----------------------------------------------------------------------------- second opinion
+def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
+    """(X, y) for the mass arbiter: geometric outline features plus the LSTM's mass log-ratios,
+    on fresh samples (not the LSTM's training seeds, so its probabilities are honest): human
+    drawing model at the train level and augmented templates."""
+    from buildingsketch.engine.recognition import geometry as G
+    from buildingsketch.engine.recognition.runtime import MASS_TYPES
+
+    types = {t.name: t for t in reg}
+    idx = np.array([rec.names.index(n) for n in MASS_TYPES])
+    S, y = [], []
+    for ci, name in enumerate(MASS_TYPES):
+        rng = np.random.default_rng([seed, 61, ci])
+        for k in range(n_human + n_template):
+            if k < n_human:
+                S.append(human.draw(name, rng, "train")[0])
+            else:
+                t = types[name]
+                S.append(aug.augment(t.template(rng), rng, t.category, "train"))
+            y.append(ci)
+    feats = [F.classifier_features(F.as_strokes(s), rec.seq) for s in S]
+    P = rec.probabilities(rec.embed(feats))
+    X = np.stack([G.MassArbiter.inputs(G.outline_features(F.as_strokes(s)), p[idx]) for s, p in zip(S, P)])
+    return X, np.asarray(y)
+
+
+def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, seed: int = 0) -> dict:
+    """A one-hidden-layer MLP (tanh) with a softmax, fitted by L-BFGS (scipy) on standardised
+    inputs with L2 weight decay; deterministic for a seed (fixed initialisation)."""
+    from scipy.optimize import minimize
+
+    from buildingsketch.engine.recognition import geometry as G
+    from buildingsketch.engine.recognition.runtime import MASS_TYPES
+
+    mean = X.mean(axis=0)
+    std = X.std(axis=0) + 1e-6
+    Z = (X - mean) / std
+    n, d = Z.shape
+    Y = np.eye(n_classes)[y]
+    shapes = [(d, hidden), (hidden,), (hidden, n_classes), (n_classes,)]
+    sizes = [int(np.prod(s)) for s in shapes]
+
+    def unpack(w):
+        out, k = [], 0
+        for s, m in zip(shapes, sizes):
+            out.append(w[k:k + m].reshape(s))
+            k += m
+        return out
+
+    def loss(w):
+        W1, b1, W2, b2 = unpack(w)
+        H = np.tanh(Z @ W1 + b1)
+        z = H @ W2 + b2
+        z -= z.max(axis=1, keepdims=True)
+        lp = z - np.log(np.exp(z).sum(axis=1, keepdims=True))
+        P = np.exp(lp)
+        L = -(Y * lp).sum() / n + l2 * ((W1 * W1).sum() + (W2 * W2).sum())
+        G2 = (P - Y) / n
+        gW2 = H.T @ G2 + 2 * l2 * W2
+        gb2 = G2.sum(axis=0)
+        GH = (G2 @ W2.T) * (1 - H * H)
+        gW1 = Z.T @ GH + 2 * l2 * W1
+        gb1 = GH.sum(axis=0)
+        return L, np.concatenate([gW1.ravel(), gb1, gW2.ravel(), gb2])
+
+    rng = np.random.default_rng([seed, 67])
+    w0 = np.concatenate([rng.normal(scale=1 / np.sqrt(d), size=sizes[0]), np.zeros(sizes[1]),
+                         rng.normal(scale=1 / np.sqrt(hidden), size=sizes[2]), np.zeros(sizes[3])])
+    r = minimize(loss, w0, jac=True, method="L-BFGS-B", options={"maxiter": 3000})
+    W1, b1, W2, b2 = unpack(r.x)
+    acc = float((np.argmax(np.tanh(Z @ W1 + b1) @ W2 + b2, axis=1) == y).mean())
+    rnd = lambda a: np.round(a, 6).tolist()  # noqa: E731
+    return {"classes": list(MASS_TYPES), "features": G.GEO_FEATURES,
+            "inputs": list(G.GEO_NAMES) + [f"lstm_log_{c}" for c in MASS_TYPES],
+            "mean": rnd(mean), "std": rnd(std), "W1": rnd(W1), "b1": rnd(b1), "W2": rnd(W2), "b2": rnd(b2),
+            "train_accuracy": acc, "samples": int(n)}
+
+
+def train_arbiter(out: Path, reg, seed: int, n_human: int, n_template: int, log=print) -> dict:
+    """Fit the mass arbiter against the LSTM in `out` and store it in recognizer.json."""
+    from buildingsketch.engine.recognition import runtime
+
+    meta_path = out / "recognizer.json"
+    meta = json.loads(meta_path.read_text())
+    meta.pop("arbiter", None)
+    meta_path.write_text(json.dumps(meta))
+    runtime._PROTO_CACHE.clear()
+    rec = runtime.Recognizer(reg, threads=1, models=out)
+    X, y = arbiter_data(rec, reg, seed + 300, n_human, n_template)
+    arb = fit_arbiter(X, y)
+    meta["arbiter"] = arb
+    meta_path.write_text(json.dumps(meta))
+    log(f"mass arbiter: {arb['samples']} samples, train accuracy {arb['train_accuracy']:.4f}")
+    return arb
+
+
 # ----------------------------------------------------------------------------- evaluation
 def calibrate_threshold(conf_pos, correct, conf_neg, tol: float = 0.003):
     """Threshold maximising (accepted-and-correct positives + rejected negatives) / 2, with at
@@ -455,13 +561,17 @@ def evaluate(out: Path, reg, seed: int, n_test: int, n_neg: int, n_seg: int, pro
     def sample_fn(i, rng):
         return types[i].template(rng), types[i].category
 
-    def pos_set(base, n, level):
+    def pos_set(base, n, level, n_human=0):
         S, Y = [], []
         for i, t in enumerate(types):
             rng = np.random.default_rng([base, 41, i])
             for _ in range(n):
                 S.append(aug.augment(t.template(rng), rng, t.category, level))
                 Y.append(i)
+            if t.name in human.TYPES:  # the human drawing model at its (wide) train level
+                for _ in range(n_human):
+                    S.append(human.draw(t.name, rng, "train")[0])
+                    Y.append(i)
         return S, np.asarray(Y)
 
     def neg_set(base, n, level):
@@ -469,7 +579,7 @@ def evaluate(out: Path, reg, seed: int, n_test: int, n_neg: int, n_seg: int, pro
         return [aug.augment(aug.negative(rng, sample_fn, len(types)), rng, "other", level) for _ in range(n)]
 
     # calibration split (seed + 500), test split (seed + 1000), both at the harder test level
-    cs, cy = pos_set(seed + 500, max(50, n_test // 2), "test")
+    cs, cy = pos_set(seed + 500, max(50, n_test // 2), "test", n_human=max(50, n_test // 2))
     cn = neg_set(seed + 500, n_neg, "test")
     cp = rec.predict_many(cs)
     pn = rec.predict_many(cn)
@@ -522,6 +632,18 @@ def evaluate(out: Path, reg, seed: int, n_test: int, n_neg: int, n_seg: int, pro
             np.add.at(conf3, (lab, pr), 1)
         res[meth] = {"point_accuracy": pt_ok / pt_n, "stroke_fully_correct": full / len(segs),
                      "confusion": conf3.tolist()}
+    # the honest figure: the shifted human drawing model and negatives of unseen kinds too
+    from buildingsketch.engine.recognition import evaluation as E
+
+    sh = E.shifted_set(reg, max(20, n_test // 2))
+    slab = [p.label for p in rec.predict_many([s for s, _, _ in sh])]
+    sneg = rec.predict_many(E.negative_set(reg, n_neg))
+    shifted = {"samples": len(sh), "accuracy": float(np.mean([a == t for a, (_, t, _) in zip(slab, sh)])),
+               "per_class": E.per_class(sh, slab),
+               "phenomena": [{"phenomenon": a, "n": b, "accuracy": c} for a, b, c in E.phenomena(sh, slab)],
+               "confusions": E.confusions(sh, slab, 10),
+               "negatives": len(sneg), "negatives_rejected": float(np.mean([p.label is None for p in sneg]))}
+    log(f"shifted held-out accuracy {shifted['accuracy']:.4f}, negatives rejected {shifted['negatives_rejected']:.3f}")
     log(f"held-out accuracy {acc:.4f} (argmax {np.mean(argmax_ok):.4f}), negatives rejected {neg_rej:.3f}, "
         f"segmentation {res['pointnet']['point_accuracy']:.4f} (straw {res['straw']['point_accuracy']:.4f})")
     _confusion_png(cm, names, cols, out / "confusion.png",
@@ -539,6 +661,7 @@ def evaluate(out: Path, reg, seed: int, n_test: int, n_neg: int, n_seg: int, pro
                         "positives_accepted": float(np.mean(conf >= thr)),
                         "negatives_rejected": float(np.mean(nconf < thr))},
         "heldout_negatives_rejected": neg_rej,
+        "shifted_heldout": shifted,
         "heldout_negatives": len(tn),
         "segmentation": {"heldout_strokes": n_seg, "labels": ["corner", "line", "curve"], **res},
     }
@@ -555,8 +678,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epochs", type=int, default=14)
     parser.add_argument("--seg-samples", type=int, default=6000)
     parser.add_argument("--seg-epochs", type=int, default=20)
-    parser.add_argument("--part", choices=("all", "classifier", "segmenter", "eval"), default="all",
-                        help="train only one model (the other is kept from --out), or only re-evaluate")
+    parser.add_argument("--part", choices=("all", "classifier", "segmenter", "arbiter", "eval"), default="all",
+                        help="train only one model (the other is kept from --out), only the mass arbiter, "
+                             "or only re-evaluate")
+    parser.add_argument("--arbiter-samples", type=int, default=1500,
+                        help="human-model samples per mass type for the arbiter (plus half as many from templates)")
+    parser.add_argument("--human", type=float, default=0.5,
+                        help="share of built-in samples drawn by the human drawing model (human.py) instead of templates")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -601,7 +729,8 @@ def run(args) -> int:
         except ValueError:
             prev = {}
     if part in ("all", "classifier"):
-        X, Y, cls_names = make_classifier_data(reg, args.seed, per_class, n_aux, per_aux, n_neg, "train", progress)
+        X, Y, cls_names = make_classifier_data(reg, args.seed, per_class, n_aux, per_aux, n_neg, "train", progress,
+                                               human_share=args.human)
         log(f"classifier data: {len(X)} samples, {len(cls_names)} classes ({time.time() - t_start:.0f} s)")
     if part in ("all", "segmenter"):
         SX, SY, _ = make_segmentation_data(args.seed, seg_n, "train", progress)
@@ -613,13 +742,17 @@ def run(args) -> int:
                                           time.time() + share * remaining, progress, log)
     if part in ("all", "segmenter"):
         seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
-    diffs = export_models(emb, seg, out, log) if part != "eval" else {}
+    diffs = export_models(emb, seg, out, log) if part not in ("eval", "arbiter") else {}
     if emb is not None:
         meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "dim": DIM, "scale": SCALE, "margin": MARGIN,
                 "hidden": HIDDEN, "classes": cls_names[:len(reg) + 1],
                 "weights": np.round(W[:len(reg) + 1], 6).tolist(),
                 "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
         (out / "recognizer.json").write_text(json.dumps(meta))
+    if part in ("all", "classifier", "arbiter"):
+        na = 40 if q else args.arbiter_samples
+        arb = train_arbiter(out, reg, args.seed, na, na // 2, log)
+        prev["arbiter"] = {k: arb[k] for k in ("samples", "train_accuracy")}
     n_test = 40 if q else 300
     metrics = evaluate(out, reg, args.seed, n_test, 60 if q else 600, 60 if q else 400, progress, log)
     metrics.update({"seed": args.seed, "quick": bool(q)})
@@ -631,6 +764,8 @@ def run(args) -> int:
         "samples": len(SX), "history": hist_s, "epochs": len(hist_s),
         "params": int(sum(p.numel() for p in seg.parameters())),
         "train_seconds": round(time.time() - t_start, 1)})
+    if "arbiter" in prev:
+        metrics["arbiter"] = prev["arbiter"]
     metrics["onnx_vs_torch_max_abs_diff"] = {**prev.get("onnx_vs_torch_max_abs_diff", {}), **diffs}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     sums = []
