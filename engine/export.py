@@ -87,6 +87,8 @@ def params_in_metres(params: Any, scale: float) -> Any:
             out[k] = params_in_metres(v, scale)
         elif k in LENGTH_KEYS:
             out[k] = _scaled(v, scale)
+        elif isinstance(v, list):  # e.g. a list of segment or opening records
+            out[k] = [params_in_metres(x, scale) if isinstance(x, dict) else x for x in v]
         else:
             out[k] = v
     return out

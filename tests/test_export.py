@@ -259,11 +259,13 @@ def test_pure_bytes_function_multi_material():
 def test_params_in_metres():
     p = {"base_outline": [[0.1, 0.2]], "height": 0.3, "floors": 4, "door": True, "floor_height_m": 3.0,
          "model_scale": 100.0, "rect": {"center": [0.01, 0.02], "length": 0.5, "axis": [0.6, 0.8]},
-         "window_spacing_stretched": 2.5, "pitch_deg": 30.0, "segments": [{"kind": "line", "points": 3}]}
+         "window_spacing_stretched": 2.5, "pitch_deg": 30.0, "segments": [{"kind": "line", "points": 3}],
+         "openings": [{"width": 0.01, "kind": "door"}], "tilts_deg": [1.0, 2.0]}
     got = export.params_in_metres(p, 100.0)
     assert got == {"base_outline": [[10.0, 20.0]], "height": 30.0, "floors": 4, "door": True,
                    "rect": {"center": [1.0, 2.0], "length": 50.0, "axis": [0.6, 0.8]},
-                   "window_spacing_stretched": 2.5, "pitch_deg": 30.0, "segments": [{"kind": "line", "points": 3}]}
+                   "window_spacing_stretched": 2.5, "pitch_deg": 30.0, "segments": [{"kind": "line", "points": 3}],
+                   "openings": [{"width": 1.0, "kind": "door"}], "tilts_deg": [1.0, 2.0]}
 
 
 def _obj_faces(text: list[str]) -> np.ndarray:
