@@ -74,8 +74,13 @@ class GenerateBlock(Command):
     block: int
     strokes: tuple[int, ...]
     name: str = "generate block"
+    absorbed: tuple[int, ...] = ()  # roofs merged into this one: hidden while it exists
 
     def do(self, engine):
+        for e in self.absorbed:
+            q = esper.component_for_entity(e, Primitive)
+            q.alive, q.dirty = False, True
+            engine.session.dirty_blocks.append(e)
         p = esper.component_for_entity(self.block, Primitive)
         p.alive, p.dirty = True, True
         for s in self.strokes:
@@ -92,6 +97,10 @@ class GenerateBlock(Command):
         engine.session.pending_strokes[:0] = [s for s in self.strokes if s not in engine.session.pending_strokes]
         engine.session.dirty_blocks.append(self.block)
         engine.events.emit("block_deleted", self.block)
+        for e in self.absorbed:
+            q = esper.component_for_entity(e, Primitive)
+            q.alive, q.dirty = True, True
+            engine.session.dirty_blocks.append(e)
 
 
 def subtree(block: int) -> list[int]:

@@ -168,12 +168,12 @@ def run_entries(eng: Engine, entries: list[dict]) -> None:
     t = eng.session.frame.t if eng.session.frame is not None else 0.0
     made: dict[int, int] = {}  # entry number -> block entity
     for pos, entry in enumerate(entries, start=1):
+        if "action" in entry:  # (an undone block's strokes stay pending: redo needs its stack)
+            t = _run_action(eng, pos, entry, made, t, dt)
+            continue
         if eng.session.pending_strokes:  # a rejected entry's strokes must not leak into the next
             with eng.active():
                 eng.commands.push(DeleteStrokes(list(eng.session.pending_strokes)))
-        if "action" in entry:
-            t = _run_action(eng, pos, entry, made, t, dt)
-            continue
         eng.session.entry_counter = pos - 1  # the recognition system counts this press as `pos`
         for st in entry["strokes"]:
             times = t + dt * np.arange(len(st))

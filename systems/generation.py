@@ -15,10 +15,13 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import esper
 import numpy as np
+import shapely
 
 from buildingsketch.components import Hierarchy, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.commands import GenerateBlock, RestyleBlock
-from buildingsketch.engine.placement import placed_footprint, placed_levels
+from buildingsketch.engine.geometry import csg
+from buildingsketch.engine.geometry import polygon as pg
+from buildingsketch.engine.placement import placed_footprint, placed_levels, placed_mesh
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, PluginError, Rejected
 from buildingsketch.engine.session import GenerateRequest
 from buildingsketch.engine.validity import checked_generated
@@ -136,6 +139,45 @@ class GenerationSystem(System):
             fut.set_result(run_generator(bt, ctx))
         s.in_flight.append((req, fut, s.frame_index))
 
+    def _merge_roofs(self, prim: Primitive, parent: int) -> tuple[int, ...]:
+        """A roof drawn onto a mass that already carries a roof it crosses (two gables: a cross
+        gable; a gable meeting a hip: valleys) becomes one watertight roof by CSG union: `prim`
+        takes the union and the roofs it absorbed are hidden by the same Generate (undo brings
+        them back). Returns the absorbed blocks."""
+        reg = self.engine.registry
+        if prim.block_type not in reg or reg[prim.block_type].category != "roof":
+            return ()
+        box = prim.mesh.bbox()
+        partners, meshes, fps = [], [prim.mesh], [np.asarray(prim.footprint, dtype=np.float64)]
+        for e in self.session.blocks:
+            p = esper.component_for_entity(e, Primitive)
+            h = esper.component_for_entity(e, Hierarchy)
+            if not p.alive or p.block_type not in reg or reg[p.block_type].category != "roof" or h.parent != parent:
+                continue
+            tr = esper.component_for_entity(e, Transform)
+            m = placed_mesh(p, tr)
+            b = m.bbox()
+            if (b[0] < box[1]).all() and (box[0] < b[1]).all():
+                partners.append(e)
+                meshes.append(m)
+                fps.append(placed_footprint(p, tr))
+        if not partners:
+            return ()
+        try:
+            merged = csg.union_keeping_materials(meshes)
+        except csg.CSGError as err:
+            self.session.say(f"roofs not merged: {err}")
+            return ()
+        outline = shapely.union_all([shapely.Polygon(f) for f in fps])
+        if merged.triangle_count == sum(m.triangle_count for m in meshes) or outline.geom_type != "Polygon":
+            return ()  # they only touch: nothing to merge
+        prim.mesh = merged
+        prim.footprint = pg.ensure_ccw(np.asarray(outline.exterior.coords)[:-1])
+        prim.base_y = float(min(merged.vertices[:, 1].min(), prim.base_y))
+        prim.top_y = float(merged.vertices[:, 1].max())
+        prim.params = {**prim.params, "merged_from": [int(esper.component_for_entity(e, Primitive).entry) for e in partners]}
+        return tuple(partners)
+
     def _restyle(self, block: int, appearance, entry: int) -> None:
         """Regenerate a block from its own strokes with another appearance, now (the user is
         waiting on Apply), as one undoable command; a failure keeps the block as it was."""
@@ -188,6 +230,7 @@ class GenerationSystem(System):
             stroke_ids=req.stroke_ids, appearance=req.appearance, entry=req.entry,
             timings_ms={"recognition": round(req.recognition_ms, 3), "generation": round(ms, 3)})
         parent = g.parent if g.parent in self.session.blocks else None
+        absorbed = self._merge_roofs(prim, parent) if parent is not None else ()
         for sid in req.stroke_ids:
             esper.component_for_entity(sid, Stroke).rejected = False
         for sid in req.set_aside:  # old rejected strokes this block did without
@@ -196,5 +239,5 @@ class GenerationSystem(System):
         e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent, attached_to=parent))
         self.session.blocks.append(e)
         self.session.snap_new.append(e)  # the snapping system settles it onto what is below
-        self.engine.commands.push(GenerateBlock(e, req.stroke_ids))
+        self.engine.commands.push(GenerateBlock(e, req.stroke_ids, absorbed=absorbed))
         self.engine.events.emit("block_generated", e)

@@ -349,3 +349,29 @@ def test_a_saved_scene_loads_to_the_same_digest_and_keeps_assembly_state(tmp_pat
         assert again.digest() == want  # the trees renewed from contact are the saved ones
         roofs = [e for e, p in again.blocks() if p.block_type in ("hip", "gable", "dome")]
         assert all(again.component(e, Hierarchy).parent is not None for e in roofs)
+
+
+def test_two_gables_crossing_on_one_mass_merge_into_one_watertight_roof():
+    """Real plug-ins and models: a square mass, a gable drawn along x, one along z. The second
+    Generate unions them (a cross gable with valleys) as one block; undo brings back the first."""
+    from buildingsketch.engine.input.frames import InputFrame
+    from meshchecks import assert_valid_mesh
+
+    def lam(axis, top=0.2, w=0.1, h=0.06, n=60):
+        t = np.linspace(-1, 1, n)
+        u, y, z = w * t, top + 0.004 + h * (1 - np.abs(t)), np.zeros(n)
+        return (np.stack([u, y, z], 1) if axis == "x" else np.stack([z, y, u], 1)).astype(np.float32)
+
+    with Engine(Config(generation_worker=False)) as e:
+        mass, first, = build(e, [square(y=0.2, half=0.1, n=120)], [lam("x")])
+        assert e.component(first, Primitive).block_type == "gable"
+        build(e, [lam("z")])
+        blocks = [b for b, _ in e.blocks()]
+        assert len(blocks) == 2 and first not in blocks
+        roof = e.component(blocks[1], Primitive)
+        assert roof.block_type == "gable" and roof.params["merged_from"] == [2]
+        assert_valid_mesh(roof.mesh)
+        assert roof.mesh.triangle_count > 8 and e.component(blocks[1], Hierarchy).parent == mass
+        e.step(InputFrame(t=e.session.frame.t + 1 / 90, press="undo"))
+        e.step(InputFrame(t=e.session.frame.t + 1 / 90))
+        assert [b for b, _ in e.blocks()] == [mass, first]

@@ -239,3 +239,45 @@ def mesh_problem(mesh: Mesh, min_area: float = MIN_AREA, watertight: bool = True
     if signed_volume(v, f) <= 0:
         return "mesh is inside out (non-positive volume)"
     return None
+
+
+def union_keeping_materials(meshes: list[Mesh]) -> Mesh:
+    """One watertight mesh: the boolean union of closed meshes (roofs that cross), each output
+    triangle taking the material of the input face it lies on (same plane, same facing; manifold
+    keeps which input a triangle came from, not which face). Raises CSGError when invalid."""
+    mans = []
+    for m in meshes:
+        try:
+            mans.append(M(m3.Mesh(vert_properties=np.ascontiguousarray(m.vertices, dtype=np.float32),
+                                  tri_verts=np.ascontiguousarray(m.faces, dtype=np.uint32))).as_original())
+        except MANIFOLD_ERRORS as e:
+            raise CSGError(f"invalid solid: {e or type(e).__name__}") from None
+    try:
+        res = M.batch_boolean(mans, m3.OpType.Add)
+        mm = res.to_mesh()
+    except MANIFOLD_ERRORS as e:
+        raise CSGError(f"boolean failed: {e or type(e).__name__}") from None
+    V = np.array(mm.vert_properties, dtype=np.float64)[:, :3]
+    F = np.array(mm.tri_verts, dtype=np.int64)
+    if not len(F):
+        raise CSGError("boolean result is empty")
+    by_id = {int(m.original_id()): k for k, m in enumerate(mans)}
+    ri = np.asarray(mm.run_index, dtype=np.int64) // 3
+    rid = np.asarray(mm.run_original_id, dtype=np.int64)
+    src = np.repeat([by_id.get(int(r), 0) for r in rid], np.diff(ri[: len(rid) + 1]))
+    cen = V[F].mean(axis=1)
+    nrm = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+    mats = np.zeros(len(F), dtype=np.uint8)
+    for k, m in enumerate(meshes):
+        sel = np.nonzero(src == k)[0]
+        if not len(sel):
+            continue
+        v = m.vertices.astype(np.float64)
+        fn = np.cross(v[m.faces[:, 1]] - v[m.faces[:, 0]], v[m.faces[:, 2]] - v[m.faces[:, 0]])
+        fn /= np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+        off = (fn * v[m.faces[:, 0]]).sum(1)
+        # plane distance of each output centroid to each input face, penalised when facing away
+        dist = np.abs(cen[sel] @ fn.T - off[None]) + (1.0 - nrm[sel] @ fn.T)
+        mats[sel] = m.materials[np.argmin(dist, axis=1)]
+    return Mesh(V.astype(np.float32), F, mats)
