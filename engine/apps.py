@@ -13,7 +13,7 @@ import time
 from buildingsketch.engine.cli import CLIError
 
 WINDOW = (1280, 800)
-DESKTOP_HELP = ("drag: draw | Enter: generate | Backspace: cancel | Ctrl+Z/Y: undo/redo | M/D: move/draw mode | "
+DESKTOP_HELP = ("panels: click | drag: draw | Enter: generate | Backspace: cancel | Ctrl+Z/Y: undo/redo | M/D: move/draw mode | "
                 "H/V/E/G: horizontal/vertical/extruded/geometry plane | [ ]: plane height")
 
 
@@ -51,18 +51,48 @@ def _key_name(glfw, key: int, mods: int) -> str | None:
     return prefix + name
 
 
-def run_desktop(args, max_frames: int | None = None, script=None) -> int:
+def desktop_status(eng, desk) -> tuple[str, str | None]:
+    """(status line, live label) for the desktop app: mode, blocks, drawing plane, the live
+    prediction while a stroke is drawn, and the newest message (e.g. why a Generate was rejected)."""
+    s = eng.session
+    d = desk.describe()
+    if d.get("mode") == "plane":
+        plane = f"{d['kind']} plane" + (f" at {d['point'][1]:.2f} m" if d["kind"] == "horizontal" else "")
+    else:
+        plane = f"{d.get('mode')} surface"
+    parts = [s.mode, f"{len(eng.blocks())} blocks", plane]
+    label = None
+    pred = s.live_prediction
+    if pred is not None and (s.active_stroke is not None or s.pending_strokes):
+        label = f"{pred.label or 'unrecognized'} {pred.confidence:.2f}"
+        parts.append(f"looks like {label}")
+    if s.messages:
+        parts.append(s.messages[-1])
+    return " | ".join(parts), label
+
+
+def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None) -> int:
     """The desktop app. `script(frame_no) -> (mouse_events, keys)` replaces the real mouse
-    (tests drive the whole app with it); `max_frames` ends the loop."""
+    (tests drive the whole app with it); `max_frames` ends the loop; `on_frame(n, eng, renderer)`
+    runs after each frame is drawn (tests and screenshots read the picture there)."""
+    import signal
+
     import moderngl
 
     from buildingsketch.engine.input.desktop import DesktopInput
     from buildingsketch.engine.input.projection import Camera
     from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.ui_panels import Panels, imgui_available
 
-    glfw, win = _glfw_window("buildingsketch")
+    eng = _open_engine(args)  # a bad --open scene fails here, with one line, before any window
+    try:
+        glfw, win = _glfw_window("buildingsketch")
+    except BaseException:
+        eng.close()
+        raise
     mouse: list[dict] = []
     keys: list[str] = []
+    stop: list[str] = []
 
     def on_button(_w, button, action, _mods):
         if button == glfw.MOUSE_BUTTON_LEFT:
@@ -78,25 +108,35 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
             if name:
                 keys.append(name)
 
+    def on_term(_sig, _frame):  # SIGTERM: leave the loop; the finally below saves as on Ctrl+C
+        stop.append("SIGTERM")
+
+    old_term = signal.signal(signal.SIGTERM, on_term)
     glfw.set_mouse_button_callback(win, on_button)
     glfw.set_cursor_pos_callback(win, on_move)
     glfw.set_key_callback(win, on_key)
     ctx = moderngl.create_context()
     fb_w, fb_h = glfw.get_framebuffer_size(win)
     camera = Camera.looking_at((0.55, 0.65, 0.9), (0.0, 0.15, 0.0), width=WINDOW[0], height=WINDOW[1])
-    eng = _open_engine(args)
     renderer = Renderer((fb_w, fb_h), samples=4, ctx=ctx)
     renderer.camera, renderer.default_view = camera, "camera"
     eng.renderer = renderer
     desk = DesktopInput(camera, engine=eng)
+    ok, why = imgui_available()
+    panels = Panels(WINDOW) if ok else None
+    if panels is None:
+        print(f"no panels ({why}); the keyboard shortcuts work")
+    else:
+        renderer.overlay = panels.draw
     if getattr(args, "record", None):
         eng.start_recording(args.record)
     t0 = time.monotonic()
     last_t = -1.0
     n = 0
+    status, label = desktop_status(eng, desk)
     print(DESKTOP_HELP)
     try:
-        while not glfw.window_should_close(win):
+        while not glfw.window_should_close(win) and not stop:
             glfw.poll_events()
             if script is not None:
                 m, k = script(n)
@@ -104,30 +144,40 @@ def run_desktop(args, max_frames: int | None = None, script=None) -> int:
                 keys.extend(k)
             # device clock: the frame's own time stamp; strictly increasing for the engine
             t = max(time.monotonic() - t0, last_t + 1e-4) if script is None else n / 90.0
-            last_t = t
-            frame = desk.frame(t, mouse, keys)
+            dt, last_t = t - max(last_t, 0.0), t
+            press = appearance = target = None
+            scene_mouse = list(mouse)
+            if panels is not None:
+                at = None
+                if label is not None and desk.point is not None:
+                    at = (label, *camera.to_pixel(desk.point))
+                ui = panels.frame(mouse, eng.session, dt=dt, status=status, label=at, engine=eng)
+                press, appearance, target, scene_mouse = ui.press, ui.appearance, ui.target, ui.mouse
+            frame = desk.frame(t, scene_mouse, keys, appearance=appearance, press=press, target=target)
             mouse.clear()
             keys.clear()
-            eng.step(frame)
+            renderer.guides = desk.guides()
+            eng.step(frame)  # the render system draws the scene, then the panels (overlay hook)
             ctx.copy_framebuffer(ctx.screen, renderer._resolve)
-            s = eng.session
-            pred = s.live_prediction
-            status = f"buildingsketch | {s.mode} | {len(eng.blocks())} blocks"
-            if pred is not None and s.active_stroke is not None:
-                status += f" | looks like {pred.label or '?'} ({pred.confidence:.2f})"
-            if s.messages:
-                status += f" | {s.messages[-1]}"
-            glfw.set_window_title(win, status)
+            status, label = desktop_status(eng, desk)
+            glfw.set_window_title(win, "buildingsketch | " + status)
+            if on_frame is not None:
+                on_frame(n, eng, renderer)
             glfw.swap_buffers(win)
             n += 1
             if max_frames is not None and n >= max_frames:
                 break
     finally:
+        signal.signal(signal.SIGTERM, old_term)
         _end_session(eng, args)
         result = eng
+        if panels is not None:
+            panels.release()
         renderer.release()
         glfw.destroy_window(win)
         glfw.terminate()
+    if stop:
+        print(f"{stop[0]}: session saved and closed")
     args.engine = result  # for tests: the engine after the session (closed by the caller)
     return 0
 

@@ -26,7 +26,7 @@ import numpy as np
 from buildingsketch.engine.input.projection import look_at, orthographic, perspective
 
 from buildingsketch.engine.mesh import MATERIALS, Mesh
-from buildingsketch.engine.palette import BACKGROUND_RGB, GRID_RGB, GROUND_RGB, palette, wall_kind
+from buildingsketch.engine.palette import BACKGROUND_RGB, GRID_RGB, GROUND_RGB, palette, wall_kind  # noqa: F401
 
 DEFAULT_SIZE = (1280, 800)
 GRID_STEP = 0.05  # workspace metres (5 m at 1:100)
@@ -71,85 +71,252 @@ def egl_available() -> tuple[bool, str]:
 _BLOCK_VS = """
 #version 330
 uniform mat4 mvp;
-uniform vec4 palette[%d];
+uniform mat4 light_mvp;
 in vec3 in_pos;
 in vec3 in_normal;
-in float in_mat;
+in vec3 in_color;
 out vec3 v_normal;
 out vec3 v_color;
+out vec4 v_light;
 void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
     v_normal = in_normal;
-    v_color = palette[int(in_mat + 0.5)].rgb;
+    v_color = in_color;
+    v_light = light_mvp * vec4(in_pos, 1.0);
 }
-""" % len(MATERIALS)
+"""
 
+# Lambert + ambient, with a 3x3 PCF shadow-map lookup (the sun's depth map) where shadows are on
 _BLOCK_FS = """
 #version 330
 uniform vec3 light_dir;
 uniform float ambient;
+uniform sampler2D shadow_map;
+uniform float shadows;
 in vec3 v_normal;
 in vec3 v_color;
+in vec4 v_light;
 out vec4 f_color;
+float lit() {
+    vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
+    if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
+    vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
+    float s = 0.0;
+    for (int i = -1; i <= 1; i++)
+        for (int j = -1; j <= 1; j++)
+            s += (p.z - 0.0015 > texture(shadow_map, p.xy + vec2(i, j) * texel).r) ? 0.0 : 1.0;
+    return s / 9.0;
+}
 void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     float d = max(dot(n, light_dir), 0.0);
-    f_color = vec4(v_color * (ambient + (1.0 - ambient) * d), 1.0);
+    f_color = vec4(v_color * (ambient + (1.0 - ambient) * d * lit()), 1.0);
 }
+"""
+
+_DEPTH_VS = """
+#version 330
+uniform mat4 light_mvp;
+in vec3 in_pos;
+void main() { gl_Position = light_mvp * vec4(in_pos, 1.0); }
+"""
+
+_DEPTH_FS = """
+#version 330
+void main() { }
 """
 
 _GROUND_VS = """
 #version 330
 uniform mat4 mvp;
+uniform mat4 light_mvp;
 in vec3 in_pos;
-out vec2 v_xz;
+out vec3 v_pos;
+out vec4 v_light;
 void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
-    v_xz = in_pos.xz;
+    v_pos = in_pos;
+    v_light = light_mvp * vec4(in_pos, 1.0);
 }
 """
 
+# The grid fades where a cell gets smaller than a few pixels (fwidth of the cell coordinate) and
+# with distance from the eye, so far-away lines never alias into moire; every 10th line is darker.
 _GROUND_FS = """
 #version 330
 uniform float step;
 uniform vec3 ground;
 uniform vec3 grid;
-in vec2 v_xz;
+uniform vec3 eye;
+uniform float fade_dist;
+uniform sampler2D shadow_map;
+uniform float shadows;
+in vec3 v_pos;
+in vec4 v_light;
 out vec4 f_color;
-void main() {
-    vec2 g = v_xz / step;
+float lines(vec2 xz, float s) {
+    vec2 g = xz / s;
     vec2 w = fwidth(g);
     vec2 l = abs(fract(g - 0.5) - 0.5) / max(w, vec2(1e-6));
     float line = 1.0 - min(min(l.x, l.y), 1.0);
-    vec2 a = abs(v_xz) / max(fwidth(v_xz), vec2(1e-6));
-    float axis = 1.0 - min(min(a.x, a.y) / 1.5, 1.0);
+    return line * (1.0 - smoothstep(0.12, 0.45, max(w.x, w.y)));
+}
+float lit() {
+    vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
+    if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
+    vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
+    float s = 0.0;
+    for (int i = -1; i <= 1; i++)
+        for (int j = -1; j <= 1; j++)
+            s += (p.z - 0.002 > texture(shadow_map, p.xy + vec2(i, j) * texel).r) ? 0.0 : 1.0;
+    return s / 9.0;
+}
+void main() {
+    vec2 xz = v_pos.xz;
+    float fade = 1.0 - smoothstep(fade_dist * 0.35, fade_dist, distance(v_pos, eye));
+    float line = max(lines(xz, step) * 0.6, lines(xz, step * 10.0)) * fade;
+    vec2 a = abs(xz) / max(fwidth(xz), vec2(1e-6));
+    float axis = (1.0 - min(min(a.x, a.y) / 1.5, 1.0)) * fade;
     vec3 c = mix(ground, grid, max(line, axis));
-    f_color = vec4(c, 1.0);
+    f_color = vec4(c * (0.72 + 0.28 * lit()), 1.0);
 }
 """
 
+_GUIDE_VS = """
+#version 330
+uniform mat4 mvp;
+in vec3 in_pos;
+in vec4 in_color;
+out vec4 v_color;
+void main() {
+    gl_Position = mvp * vec4(in_pos, 1.0);
+    v_color = in_color;
+}
+"""
 
-def block_vertex_data(mesh: Mesh) -> np.ndarray:
-    """Interleaved float32 (3F, 7): position, flat face normal, material id."""
+_GUIDE_FS = """
+#version 330
+in vec4 v_color;
+out vec4 f_color;
+void main() { f_color = v_color; }
+"""
+
+BLOCK_FLOATS = 9  # position, flat face normal, colour
+SHADOW_SIZE = 2048
+
+
+def block_vertex_data(mesh: Mesh, wall: str = "brick") -> np.ndarray:
+    """Interleaved float32 (3F, 9): position, flat face normal, material colour (walls by `wall`).
+    Colours are baked in so that every block, whatever its appearance, draws in one call."""
     from buildingsketch.engine.export import flat_split
 
     pos, nrm = flat_split(mesh)
-    mat = np.repeat(mesh.materials.astype(np.float32), 3)[:, None]
-    return np.ascontiguousarray(np.concatenate([pos, nrm, mat], axis=1), dtype=np.float32)
+    pal = np.asarray(palette(wall), dtype=np.float32)[:, :3]
+    col = np.repeat(pal[mesh.materials.astype(np.intp)], 3, axis=0)
+    return np.ascontiguousarray(np.concatenate([pos, nrm, col], axis=1), dtype=np.float32)
+
+
+class _BlockPool:
+    """Every block's vertices in one GPU buffer: a block owns a range (first fit from freed
+    ranges, else appended; the buffer doubles when full). A block's change rewrites only its
+    range; a dropped block's range is zeroed (degenerate triangles draw nothing). So the whole
+    scene is one draw call, and an idle frame uploads nothing."""
+
+    def __init__(self, ctx, progs, capacity: int = 1 << 14):
+        self.ctx, self.progs = ctx, progs
+        self.capacity = capacity
+        self.buf = ctx.buffer(reserve=capacity * BLOCK_FLOATS * 4)
+        self.vaos = self._vaos()
+        self.ranges: dict[int, tuple[int, int]] = {}  # entity -> (first vertex, count)
+        self.free: list[tuple[int, int]] = []
+        self.end = 0  # vertices in use, holes included
+
+    def _vaos(self):
+        block, depth = self.progs
+        return (self.ctx.vertex_array(block, [(self.buf, "3f 3f 3f", "in_pos", "in_normal", "in_color")]),
+                self.ctx.vertex_array(depth, [(self.buf, "3f 24x", "in_pos")]))
+
+    def put(self, entity: int, data: np.ndarray) -> None:
+        self.drop(entity)
+        n = len(data)
+        start = None
+        for i, (s, c) in enumerate(self.free):
+            if c >= n:
+                start = s
+                self.free[i] = (s + n, c - n)
+                if c == n:
+                    del self.free[i]
+                break
+        if start is None:
+            start = self.end
+            if start + n > self.capacity:
+                self._grow(start + n)
+            self.end = start + n
+        self.buf.write(data.tobytes(), offset=start * BLOCK_FLOATS * 4)
+        self.ranges[entity] = (start, n)
+
+    def drop(self, entity: int) -> None:
+        r = self.ranges.pop(entity, None)
+        if r is None:
+            return
+        s, c = r
+        if c:
+            self.buf.write(bytes(c * BLOCK_FLOATS * 4), offset=s * BLOCK_FLOATS * 4)
+        merged: list[tuple[int, int]] = []  # coalesce neighbouring holes
+        for fs, fc in sorted(self.free + [r]):
+            if merged and merged[-1][0] + merged[-1][1] == fs:
+                merged[-1] = (merged[-1][0], merged[-1][1] + fc)
+            else:
+                merged.append((fs, fc))
+        if merged and merged[-1][0] + merged[-1][1] == self.end:  # a hole at the end: shrink
+            self.end = merged.pop()[0]
+        self.free = merged
+
+    def _grow(self, need: int) -> None:
+        cap = self.capacity
+        while cap < need:
+            cap *= 2
+        new = self.ctx.buffer(reserve=cap * BLOCK_FLOATS * 4)
+        if self.end:
+            self.ctx.copy_buffer(new, self.buf, size=self.end * BLOCK_FLOATS * 4)
+        for v in self.vaos:
+            v.release()
+        self.buf.release()
+        self.buf, self.capacity = new, cap
+        self.vaos = self._vaos()
+
+    def release(self) -> None:
+        for v in self.vaos:
+            v.release()
+        self.buf.release()
 
 
 class Renderer:
     """Offscreen renderer of an engine's blocks (see the module docstring)."""
 
-    def __init__(self, size: tuple[int, int] = DEFAULT_SIZE, samples: int = 4, ctx=None):
+    def __init__(self, size: tuple[int, int] = DEFAULT_SIZE, samples: int = 4, ctx=None, shadows: bool = True):
+        from buildingsketch.engine.render_guides import StrokeInk
+
         self.ctx = ctx if ctx is not None else get_context()
         self.size = (int(size[0]), int(size[1]))
         ctx = self.ctx
         self._block_prog = ctx.program(vertex_shader=_BLOCK_VS, fragment_shader=_BLOCK_FS)
+        self._depth_prog = ctx.program(vertex_shader=_DEPTH_VS, fragment_shader=_DEPTH_FS)
         self._ground_prog = ctx.program(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
+        self._guide_prog = ctx.program(vertex_shader=_GUIDE_VS, fragment_shader=_GUIDE_FS)
         self._ground_vbo = ctx.buffer(reserve=6 * 3 * 4, dynamic=True)
         self._ground_vao = ctx.vertex_array(self._ground_prog, [(self._ground_vbo, "3f", "in_pos")])
+        self._guide_vbo = ctx.buffer(reserve=1 << 16, dynamic=True)
+        self._guide_vao = ctx.vertex_array(self._guide_prog, [(self._guide_vbo, "3f 4f", "in_pos", "in_color")])
+        self._pool = _BlockPool(ctx, (self._block_prog, self._depth_prog))
+        self.shadows = bool(shadows)
+        self._shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
+        self._shadow_tex.compare_func = ""  # read raw depth; the shaders compare (PCF)
+        self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
+        self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
+        self._shadow_key = None  # (pool version, light box): the map is redrawn only when it changes
+        self._version = 0  # bumped on every block change
         samples = int(min(samples, getattr(ctx, "max_samples", 0) or 0))
         self.samples = samples if samples >= 2 else 0
         # a texture, not a renderbuffer, so the VR app can hand it to the compositor
@@ -160,63 +327,136 @@ class Renderer:
                                         depth_attachment=ctx.depth_renderbuffer(self.size, samples=self.samples))
         else:
             self._fbo = self._resolve
-        self._blocks: dict[int, tuple] = {}  # entity -> (vbo, vao, vertex count, bbox (2, 3))
+        self._bboxes: dict[int, np.ndarray] = {}  # entity -> bbox (2, 3)
+        self._bounds = None  # cached scene bounds, dropped on any block change
+        self._ink = StrokeInk()
         self.uploads = 0  # how many update_block calls uploaded geometry (tests check re-use)
         self.frames = 0
+        self.draw_calls = 0  # GL draw calls of the last frame (tests check batching)
+        self.block_draw_calls = 0  # of which block geometry (colour pass)
         self.last_draw_ms = 0.0
         self.camera = None  # a projection.Camera for view "camera" (the desktop and VR apps)
         self.default_view = "three_quarter"
+        self.guides = None  # render_guides.Guides: drawing plane and cursor (set by an app)
+        self.overlay = None  # callable(renderer) drawing 2D on top (the desktop panels)
 
     # -- the render system's interface ----------------------------------------------------
-    def update_block(self, entity: int, mesh: Mesh | None, alive: bool) -> None:
-        self._drop(entity)
+    def update_block(self, entity: int, mesh: Mesh | None, alive: bool, wall: str = "brick") -> None:
+        e = int(entity)
+        self._pool.drop(e)
+        self._bboxes.pop(e, None)
+        self._bounds = None
+        self._version += 1
         if not alive or mesh is None or not len(mesh.faces):
             return
-        data = block_vertex_data(mesh)
-        vbo = self.ctx.buffer(data.tobytes())
-        vao = self.ctx.vertex_array(self._block_prog, [(vbo, "3f 3f 1f", "in_pos", "in_normal", "in_mat")])
-        self._blocks[int(entity)] = (vbo, vao, len(data), mesh.bbox().astype(np.float64))
+        data = block_vertex_data(mesh, wall)
+        self._pool.put(e, data)
+        self._bboxes[e] = mesh.bbox().astype(np.float64)
         self.uploads += 1
 
+    def _render(self, vao, mode, vertices: int, block: bool = False, first: int = 0) -> None:
+        """Every draw goes through here so that tests can count draw calls."""
+        if vertices <= 0:
+            return
+        vao.render(mode, vertices=vertices, first=first)
+        self.draw_calls += 1
+        if block:
+            self.block_draw_calls += 1
+
     def draw(self, engine=None, view: str | None = None) -> None:
+        from buildingsketch.engine.render_guides import guide_rows, handle_rows
+
         t0 = time.perf_counter()
+        self.draw_calls = self.block_draw_calls = 0
         view = view or self.default_view
         ctx = self.ctx
-        mvp, light, ground_half, centre = self._camera(view)
+        mvp, light, ground_half, centre, eye = self._camera(view)
+        lo, hi = self.bounds()
+        cx, cz = centre[0], centre[2]
+        h, y = ground_half, -1e-4
+        light_mvp = self._light_matrix(light, lo, hi, centre, ground_half)
+        light_bytes = light_mvp.T.astype(np.float32).tobytes()
+        use_shadows = self.shadows and bool(self._pool.ranges)
+        if use_shadows:
+            key = (self._version, light_bytes)
+            if key != self._shadow_key:  # idle frames reuse the map
+                self._shadow_fbo.use()
+                ctx.enable(ctx.DEPTH_TEST)
+                self._shadow_fbo.clear(depth=1.0)
+                self._depth_prog["light_mvp"].write(light_bytes)
+                self._render(self._pool.vaos[1], ctx.TRIANGLES, self._pool.end)
+                self._shadow_key = key
+            self._shadow_tex.use(location=0)
+
         self._fbo.use()
         ctx.enable(ctx.DEPTH_TEST)
         ctx.disable(ctx.CULL_FACE)
+        ctx.disable(ctx.BLEND)
         ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
         mvp_bytes = mvp.T.astype(np.float32).tobytes()  # GL wants column-major
 
-        cx, cz = centre[0], centre[2]
-        h, y = ground_half, -1e-4
         quad = np.array([[cx - h, y, cz - h], [cx + h, y, cz - h], [cx + h, y, cz + h],
                          [cx - h, y, cz - h], [cx + h, y, cz + h], [cx - h, y, cz + h]], dtype=np.float32)
         self._ground_vbo.write(quad.tobytes())
         gp = self._ground_prog
         gp["mvp"].write(mvp_bytes)
+        gp["light_mvp"].write(light_bytes)
         gp["step"].value = GRID_STEP
         gp["ground"].value = GROUND_RGB
         gp["grid"].value = GRID_RGB
-        self._ground_vao.render(ctx.TRIANGLES)
+        gp["eye"].value = tuple(float(v) for v in eye)
+        gp["fade_dist"].value = float(ground_half)
+        gp["shadows"].value = 1.0 if use_shadows else 0.0
+        gp["shadow_map"].value = 0
+        self._render(self._ground_vao, ctx.TRIANGLES, 6)
 
         bp = self._block_prog
         bp["mvp"].write(mvp_bytes)
+        bp["light_mvp"].write(light_bytes)
         bp["light_dir"].value = tuple(float(x) for x in light)
         bp["ambient"].value = 0.4
-        walls = self._wall_kinds(engine)
-        current = None
-        for e, (_vbo, vao, n, _bb) in self._blocks.items():
-            kind = walls.get(e, "brick")
-            if kind != current:
-                bp["palette"].write(np.asarray(palette(kind), dtype=np.float32).tobytes())
-                current = kind
-            vao.render(ctx.TRIANGLES, vertices=n)
+        bp["shadows"].value = 1.0 if use_shadows else 0.0
+        bp["shadow_map"].value = 0
+        self._render(self._pool.vaos[0], ctx.TRIANGLES, self._pool.end, block=True)
+
+        # ink, handles and cursor (opaque), then the drawing plane (translucent, no depth write)
+        fill, solid = guide_rows(self.guides)
+        ink = self._ink.rows(engine)
+        handles = handle_rows(engine)
+        self._guide_prog["mvp"].write(mvp_bytes)
+        opaque = np.concatenate([ink, handles, solid], axis=0)
+        self._draw_guides(opaque)
+        if len(fill):
+            ctx.enable(ctx.BLEND)
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            ctx.depth_mask = False
+            self._draw_guides(fill)
+            ctx.depth_mask = True
+            ctx.disable(ctx.BLEND)
+        if self.overlay is not None:
+            self.overlay(self)
         if self._fbo is not self._resolve:
             ctx.copy_framebuffer(self._resolve, self._fbo)
         self.frames += 1
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
+
+    def _draw_guides(self, rows: np.ndarray) -> None:
+        if not len(rows):
+            return
+        data = np.ascontiguousarray(rows, dtype=np.float32).tobytes()
+        if len(data) > self._guide_vbo.size:
+            self._guide_vbo.orphan(max(len(data), self._guide_vbo.size * 2))
+        self._guide_vbo.write(data)
+        self._render(self._guide_vao, self.ctx.TRIANGLES, len(rows))
+
+    @staticmethod
+    def _light_matrix(light, lo, hi, centre, ground_half) -> np.ndarray:
+        """The sun's orthographic view of the blocks (the shadow map's camera)."""
+        radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.05) * 1.2
+        target = np.array([centre[0], (lo[1] + hi[1]) / 2.0, centre[2]])
+        eye = target + np.asarray(light) * radius * 3.0
+        up = (0.0, 1.0, 0.0) if abs(light[1]) < 0.99 else (0.0, 0.0, -1.0)
+        return orthographic(radius, 1.0, radius * 0.5, radius * 6.0) @ look_at(eye, target, up)
 
     # -- pictures ----------------------------------------------------------------------------
     def read_image(self):
@@ -236,9 +476,9 @@ class Renderer:
         return buf.getvalue()
 
     def release(self) -> None:
-        for e in list(self._blocks):
-            self._drop(e)
-        for obj in (self._ground_vao, self._ground_vbo, self._block_prog, self._ground_prog):
+        self._pool.release()
+        for obj in (self._ground_vao, self._ground_vbo, self._guide_vao, self._guide_vbo, self._block_prog,
+                    self._ground_prog, self._guide_prog, self._depth_prog, self._shadow_fbo, self._shadow_tex):
             obj.release()
         fbos = {id(self._fbo): self._fbo, id(self._resolve): self._resolve}
         for fbo in fbos.values():
@@ -249,39 +489,30 @@ class Renderer:
 
     @property
     def block_ids(self) -> list[int]:
-        return list(self._blocks)
+        return list(self._pool.ranges)
 
     # -- internals ---------------------------------------------------------------------------
-    def _drop(self, entity: int) -> None:
-        old = self._blocks.pop(int(entity), None)
-        if old is not None:
-            old[1].release()
-            old[0].release()
-
-    @staticmethod
-    def _wall_kinds(engine) -> dict[int, str]:
-        if engine is None:
-            return {}
-        try:
-            return {int(e): wall_kind(p.appearance) for e, p in engine.blocks()}
-        except Exception:  # a closed engine: draw with default colours
-            return {}
-
     def bounds(self) -> np.ndarray:
-        if not self._blocks:
-            return np.array([[-0.15, 0.0, -0.15], [0.15, 0.1, 0.15]])
-        bbs = np.stack([b[3] for b in self._blocks.values()])
-        lo, hi = bbs[:, 0].min(axis=0), bbs[:, 1].max(axis=0)
-        lo[1] = min(lo[1], 0.0)
-        return np.stack([lo, hi])
+        if self._bounds is not None:
+            return self._bounds
+        if not self._bboxes:
+            b = np.array([[-0.15, 0.0, -0.15], [0.15, 0.1, 0.15]])
+        else:
+            bbs = np.stack(list(self._bboxes.values()))
+            lo, hi = bbs[:, 0].min(axis=0), bbs[:, 1].max(axis=0)
+            lo[1] = min(lo[1], 0.0)
+            b = np.stack([lo, hi])
+        self._bounds = b
+        return b
 
     def _camera(self, view: str):
+        light = np.array([0.4, 0.75, 0.55])  # from above, over the 3/4 camera's right shoulder
+        light = light / np.linalg.norm(light)
         if self.camera is not None and view == "camera":
             lo, hi = self.bounds()
             centre = (lo + hi) / 2.0
             eye = self.camera.eye
-            light = np.array([0.4, 0.75, 0.55])
-            return self.camera.proj @ self.camera.view, light / np.linalg.norm(light), max(2.0, float(np.abs(eye).max()) * 3), centre
+            return self.camera.proj @ self.camera.view, light, max(2.0, float(np.abs(eye).max()) * 3), centre, eye
         lo, hi = self.bounds()
         centre = (lo + hi) / 2.0
         radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.03)
@@ -293,7 +524,6 @@ class Renderer:
             viewm = look_at(eye, centre, (0.0, 0.0, -1.0))  # plan view: +x right, -z up
             half_h = radius * 1.1 * max(1.0, 1.0 / aspect)
             proj = orthographic(half_h, aspect, 0.01, radius * 8.0 + 2.0)
-            light = np.array([0.3, 1.0, 0.2])
         elif view == "three_quarter":
             az, el = np.radians(35.0), np.radians(28.0)
             d = np.array([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)])
@@ -304,10 +534,9 @@ class Renderer:
             viewm = look_at(eye, centre, (0.0, 1.0, 0.0))
             near = max(dist - 2.0 * radius, dist * 0.02)
             proj = perspective(np.degrees(fovy), aspect, near, dist + ground_half * 2.0)
-            light = np.array([0.4, 0.75, 0.55])  # from above, over the camera's right shoulder
         else:
             raise ValueError(f"unknown view {view!r} (three_quarter or top)")
-        return proj @ viewm, light / np.linalg.norm(light), ground_half, centre
+        return proj @ viewm, light, ground_half, centre, eye
 
 
 def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool = True) -> list[str]:
@@ -320,7 +549,7 @@ def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool
     r = Renderer(size)
     try:
         for e, p in engine.blocks():
-            r.update_block(e, placed_mesh(p, engine.component(e, Transform)), True)
+            r.update_block(e, placed_mesh(p, engine.component(e, Transform)), True, wall=wall_kind(p.appearance))
         names = [("render.png", "three_quarter")] + ([("render_top.png", "top")] if top else [])
         written = []
         for name, view in names:

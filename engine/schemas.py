@@ -248,6 +248,7 @@ class FrameSchema(Struct):
     mouse: Annotated[list[MouseSchema], Meta(max_length=1_000)] | None = None
     keys: Annotated[list[Name], Meta(max_length=256)] | None = None
     appearance: FrameAppearance | None = None
+    target: Count | None = None  # the block an "apply" press restyles
 
 
 def check_frame(d: Any) -> None:

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 
-from buildingsketch.components import Appearance
+import esper
+
+from buildingsketch.components import Appearance, Primitive
 from buildingsketch.engine.commands import DeleteStrokes, SetAppearance
 from buildingsketch.engine.input.frames import SIDES
 from buildingsketch.systems import System
@@ -107,6 +109,8 @@ class InputSystem(System):
             self.engine.commands.undo()
         elif frame.press == "redo":
             self.engine.commands.redo()
+        elif frame.press == "apply":
+            self.apply(frame.target)
 
     def set_mode(self, mode: str) -> None:
         s = self.session
@@ -124,6 +128,18 @@ class InputSystem(System):
             s.say("cancel: no stroke to delete")
             return
         self.engine.commands.push(DeleteStrokes([s.pending_strokes[-1]]))
+
+    def apply(self, target: int | None) -> None:
+        """Apply (appearance panel): restyle the frame's target block, or the newest alive one,
+        with the session's appearance; the generation system makes it one undoable command."""
+        s = self.session
+        alive = [b for b in s.blocks if esper.component_for_entity(b, Primitive).alive]
+        if target is None:
+            target = alive[-1] if alive else None
+        if target is None or target not in alive:
+            s.say("apply: no block to restyle" if target is None else f"apply: block {target} is gone")
+            return
+        s.restyle_requests.append((target, Appearance(**s.appearance.as_dict()), s.entry_counter))
 
     def _appearance(self, change: dict) -> None:
         s = self.session

@@ -2,13 +2,15 @@
 
 Works on change: only blocks listed in `session.dirty_blocks` (structural changes) or
 `session.redraw` (a block dragged by a widget) are re-uploaded. Headless tools (replay, tests, bench) run without a renderer, and this system then costs nothing.
-A renderer is any object with `update_block(entity, mesh, alive)` and `draw(engine)`.
+A renderer is any object with `update_block(entity, mesh, alive, wall=...)` (wall: the block's wall
+kind, whose colour the renderer bakes in) and `draw(engine)`.
 """
 from __future__ import annotations
 
 import esper
 
 from buildingsketch.components import Primitive, Transform
+from buildingsketch.engine.palette import wall_kind
 from buildingsketch.engine.placement import placed_mesh
 from buildingsketch.systems import System
 
@@ -26,6 +28,7 @@ class RenderSystem(System):
             return
         for e in changed:
             p = esper.component_for_entity(e, Primitive)
-            r.update_block(e, placed_mesh(p, esper.component_for_entity(e, Transform)), p.alive)
+            r.update_block(e, placed_mesh(p, esper.component_for_entity(e, Transform)), p.alive,
+                           wall=wall_kind(p.appearance))
             p.dirty = False
         r.draw(self.engine)

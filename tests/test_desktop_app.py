@@ -65,8 +65,26 @@ def script(n):
         return [], ["return"]
     return [], []
 
+PANEL = len(sys.argv) > 4 and sys.argv[4] == "panel"
+GEN = (143, 46)  # the Basic panel's Generate button (window pixels)
+
+def script_panel(n):
+    if n == 6 + len(path):  # Generate clicked on the panel instead of the Return key
+        return [{"type": "move", "x": GEN[0], "y": GEN[1]}, {"type": "down", "x": GEN[0], "y": GEN[1], "button": "left"}], []
+    if n == 7 + len(path):
+        return [{"type": "up", "x": GEN[0], "y": GEN[1], "button": "left"}], []
+    return script(n) if n < 6 + len(path) else ([], [])
+
+shots = {}
+def on_frame(n, eng, renderer):
+    if n == 3 + len(path) - 2:  # mid-stroke: the picture the user sees
+        shots["mid"] = np.asarray(renderer.read_image())
+
 args = types.SimpleNamespace(record=sys.argv[2], save=sys.argv[3], open=None)
-rc = apps.run_desktop(args, max_frames=12 + len(path), script=script)
+rc = apps.run_desktop(args, max_frames=16 + len(path), script=script_panel if PANEL else script, on_frame=on_frame)
+if "mid" in shots:
+    from PIL import Image
+    Image.fromarray(shots["mid"]).save(sys.argv[2] + ".mid.png")
 eng = args.engine
 out = [{"type": p.block_type, "size": np.ptp(p.footprint, axis=0).tolist(), "top": p.top_y} for _, p in eng.blocks()]
 print(json.dumps({"rc": rc, "blocks": out, "frames": eng.session.frame_index + 1}))
@@ -123,3 +141,72 @@ def test_vr_without_runtime_is_one_line():
     assert r.returncode == 2
     lines = [l for l in r.stderr.splitlines() if l.startswith("buildingsketch: error:")]
     assert len(lines) == 1 and "VR unavailable" in lines[0] and "Traceback" not in r.stderr
+
+
+def test_panel_click_is_a_recorded_press(display, tmp_path):
+    """Generate clicked on the Basic panel: the press is in the recorded frames (no key), the
+    block is made, and mid-stroke the window shows ink and the panel."""
+    import json
+    import sys
+
+    pytest.importorskip("imgui_bundle")
+    from PIL import Image
+
+    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.render_guides import ACTIVE_RGBA
+
+    rec = tmp_path / "panel.bsrec"
+    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "p.bsscene"),
+                        "panel"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    assert [b["type"] for b in doc["blocks"]] == ["toybox"]
+    frames = read_recording(rec).frames
+    assert [f.press for f in frames if f.press] == ["generate"]
+    assert not [k for f in frames for k in f.keys]  # no key was pressed: the click made it
+    # the panel's own mouse events are not a stroke: one stroke (the rectangle) only
+    mid = np.asarray(Image.open(str(rec) + ".mid.png").convert("RGB")).astype(int)
+    ink = np.abs(mid - np.round(np.array(ACTIVE_RGBA[:3]) * 255)).max(axis=2) < 40
+    assert ink.sum() > 200, "no ink mid-stroke"
+    panel = mid[12:85, 12:270]
+    assert (np.abs(panel - mid[300, 1200]).max(axis=2) > 40).mean() > 0.05, "no panel"
+
+
+def test_sigterm_saves_and_closes_the_recording(display, tmp_path):
+    import signal
+    import sys
+
+    from buildingsketch.engine.recording import read_recording
+
+    rec, scene = tmp_path / "t.bsrec", tmp_path / "t.bsscene"
+    p = subprocess.Popen([sys.executable, "-m", "buildingsketch", "desktop", "--record", str(rec), "--save", str(scene)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "DISPLAY": display})
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (rec.exists() and rec.stat().st_size > 0):
+            time.sleep(0.2)
+        time.sleep(1.0)  # some frames
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 0, err[-2000:]
+    assert "SIGTERM" in out
+    r = read_recording(rec)
+    assert r.footer is not None and r.footer["frames"] == len(r.frames) > 0 and not r.warnings
+    assert scene.exists()
+
+
+def test_bad_scene_fails_before_any_window(tmp_path):
+    """--open is read first: with no display at all, the error is about the scene (one line)."""
+    import sys
+
+    bad = tmp_path / "bad.bsscene"
+    bad.write_bytes(b"not a scene")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run([sys.executable, "-m", "buildingsketch", "desktop", "--open", str(bad)],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert r.returncode == 2
+    lines = [l for l in r.stderr.splitlines() if l.strip()]
+    assert len(lines) == 1 and "no display" not in lines[0] and "Traceback" not in r.stderr, r.stderr

@@ -132,3 +132,179 @@ def test_cli_outputs_include_renders(make_engine, tmp_path):
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["renders"] == ["render.png", "render_top.png"]
     assert (tmp_path / "render.png").stat().st_size > 1000
+
+
+# -- what the user sees: ink, plane, cursor, handles, panels; batching ---------------------------
+def _ink_mask(img, rgba, tol=40):
+    a = np.asarray(img.convert("RGB")).astype(int)
+    return (np.abs(a - np.round(np.array(rgba[:3]) * 255)).max(axis=2) < tol)
+
+
+def _camera():
+    from buildingsketch.engine.input.projection import Camera
+
+    return Camera.looking_at((0.55, 0.65, 0.9), (0.0, 0.15, 0.0), width=SMALL[0], height=SMALL[1])
+
+
+def _pending_line(eng, z=0.0, y=0.1):
+    script = SessionScript()
+    script.draw([(x, y, z) for x in np.linspace(-0.12, 0.12, 30)]).idle(3)
+    eng.run(script.frames)
+    return script
+
+
+def test_pending_stroke_is_inked_along_its_projection(make_engine):
+    from buildingsketch.engine.render_guides import INK_RGBA
+
+    eng = make_engine(generation_worker=False)
+    r = offscreen.Renderer(SMALL, samples=0)
+    r.camera, r.default_view = _camera(), "camera"
+    eng.renderer = r
+    try:
+        _pending_line(eng)
+        assert len(eng.session.pending_strokes) == 1
+        ink = _ink_mask(r.read_image(), INK_RGBA)
+        (e, st), = eng.strokes(states=("done",))
+        hits = 0
+        for p in st.points[2:-2:3]:  # the stroke's own points, projected: ink within 2 px
+            x, y = r.camera.to_pixel(p)
+            x, y = int(round(x)), int(round(y))
+            hits += bool(ink[max(y - 2, 0):y + 3, max(x - 2, 0):x + 3].any())
+        assert hits >= 0.9 * len(st.points[2:-2:3])
+        # and nowhere far from it: the top third of the picture (sky) has no ink
+        assert not ink[: SMALL[1] // 4].any()
+    finally:
+        eng.renderer = None
+        r.release()
+
+
+def test_rejected_stroke_is_drawn_in_the_rejected_colour(make_engine):
+    from buildingsketch.engine.render_guides import INK_RGBA, REJECTED_RGBA
+
+    eng = make_engine(generation_worker=False)
+    r = offscreen.Renderer(SMALL, samples=0)
+    r.camera, r.default_view = _camera(), "camera"
+    eng.renderer = r
+    try:
+        _pending_line(eng)
+        before = _ink_mask(r.read_image(), REJECTED_RGBA).sum()
+        assert _ink_mask(r.read_image(), INK_RGBA).sum() > 15
+        (e, st), = eng.strokes(states=("done",))
+        st.rejected = True  # what the generation system sets on a rejected Generate's strokes
+        r.draw(eng)
+        img = r.read_image()
+        assert before == 0
+        assert _ink_mask(img, REJECTED_RGBA).sum() > 15
+        assert _ink_mask(img, INK_RGBA).sum() < 5
+    finally:
+        eng.renderer = None
+        r.release()
+
+
+def test_plane_cursor_and_move_handles_are_drawn(make_engine):
+    from buildingsketch.engine.render_guides import CURSOR_RGBA, MOVE_HANDLE_RGBA, PLANE_EDGE_RGBA, Guides
+
+    eng = make_engine(generation_worker=False)
+    run_entries(eng, [{"strokes": [square(0.0, 0.0, 0.15, 0.05)]}])
+    r = offscreen.Renderer(SMALL, samples=0)
+    r.camera, r.default_view = _camera(), "camera"
+    try:
+        r.draw(eng)
+        plain = r.read_image()
+        r.guides = Guides(plane_point=(0.0, 0.3, 0.0), plane_normal=(0.0, 1.0, 0.0), cursor=(0.1, 0.3, 0.1))
+        r.draw(eng)
+        img = r.read_image()
+        assert _ink_mask(img, PLANE_EDGE_RGBA, 30).sum() > 50 and _ink_mask(plain, PLANE_EDGE_RGBA, 30).sum() == 0
+        x, y = r.camera.to_pixel((0.1, 0.3, 0.1))
+        assert _ink_mask(img, CURSOR_RGBA)[int(y) - 2:int(y) + 3, int(x) - 2:int(x) + 3].any()
+        assert _ink_mask(img, MOVE_HANDLE_RGBA, 30).sum() == 0  # handles only in Move mode
+        eng.session.mode = "move"
+        r.guides = None  # the translucent plane would tint the handles
+        r.draw(eng)
+        assert _ink_mask(r.read_image(), MOVE_HANDLE_RGBA, 30).sum() > 3
+    finally:
+        r.release()
+
+
+def test_draw_calls_for_1000_blocks_are_at_most_the_materials():
+    from buildingsketch.engine.mesh import MATERIALS
+
+    r = offscreen.Renderer((64, 64), samples=0)
+    try:
+        walls = ["brick", "glass", "wood", "concrete", "stucco"]
+        for i in range(1000):
+            x, z = (i % 32) * 0.03, (i // 32) * 0.03
+            r.update_block(i, box_mesh(x, x + 0.02, 0.0, 0.05, z, z + 0.02), True, wall=walls[i % 5])
+        r.draw(None)
+        assert 1 <= r.block_draw_calls <= len(MATERIALS)
+        uploads = r.uploads
+        for _ in range(3):  # idle frames upload nothing
+            r.draw(None)
+        assert r.uploads == uploads == 1000 and r.block_draw_calls <= len(MATERIALS)
+        # dropping and re-adding reuses the freed range: the buffer does not grow
+        cap = r._pool.capacity
+        for i in range(0, 1000, 2):
+            r.update_block(i, None, False)
+        for i in range(0, 1000, 2):
+            x = (i % 32) * 0.03
+            r.update_block(i, box_mesh(x, x + 0.02, 0.0, 0.05, 0.0, 0.02), True)
+        assert r._pool.capacity == cap and len(r.block_ids) == 1000
+    finally:
+        r.release()
+
+
+def test_block_pool_keeps_each_block_in_its_range():
+    """Blocks added, dropped and replaced in any order still draw exactly the live ones."""
+    r = offscreen.Renderer(SMALL, samples=0)
+    try:
+        r.update_block(1, box_mesh(-0.2, -0.1, 0.0, 0.1, -0.05, 0.05), True)
+        r.update_block(2, box_mesh(0.1, 0.2, 0.0, 0.1, -0.05, 0.05), True)
+        r.draw(None)
+        both = np.asarray(r.read_image()).astype(int)
+        r.update_block(1, None, False)
+        r.draw(None)
+        one = np.asarray(r.read_image()).astype(int)
+        assert np.abs(both - one).max() > 20  # block 1's pixels are gone
+        r.update_block(1, box_mesh(-0.2, -0.1, 0.0, 0.1, -0.05, 0.05), True)
+        r.draw(None)
+        assert np.abs(np.asarray(r.read_image()).astype(int) - both).max() <= 2
+    finally:
+        r.release()
+
+
+def test_panels_render_and_a_click_makes_a_press(make_engine):
+    pytest.importorskip("imgui_bundle")
+    from buildingsketch.engine.ui_panels import Panels
+
+    eng = make_engine(generation_worker=False)
+    r = offscreen.Renderer((640, 400), samples=0)
+    p = Panels(r.size)
+    r.overlay = p.draw
+    try:
+        r.draw(eng)
+        bare = np.asarray(r.read_image()).astype(int)
+        for _ in range(2):  # ImGui measures auto-sized windows on their first frame, shows them on the next
+            p.frame([], eng.session, engine=eng)
+        r.draw(eng)
+        img = np.asarray(r.read_image()).astype(int)
+        # the Basic panel sits at the top left; the status line along the bottom
+        assert np.abs(img[15:80, 15:260] - bare[15:80, 15:260]).max() > 60
+        assert np.abs(img[-20:, :200] - bare[-20:, :200]).max() > 20
+        x0, y0, x1, y1 = p._rects[0]
+        # Generate is the second button of the first row
+        gx, gy = x0 + (x1 - x0) * 0.5, y0 + 36
+        presses = []
+        evs = [[{"type": "move", "x": gx, "y": gy}], [{"type": "down", "x": gx, "y": gy, "button": "left"}],
+               [{"type": "up", "x": gx, "y": gy, "button": "left"}], [], []]
+        for ev in evs:
+            out = p.frame(ev, eng.session, engine=eng)
+            assert not [e for e in out.mouse if e["type"] in ("down", "up")]  # the panel's, not a stroke
+            presses.append(out.press)
+        assert [x for x in presses if x] == ["generate"]
+        # a press that starts in the scene stays the scene's
+        out = p.frame([{"type": "down", "x": 400, "y": 200, "button": "left"}], eng.session, engine=eng)
+        assert out.mouse and out.mouse[0]["type"] == "down" and out.press is None
+    finally:
+        r.overlay = None
+        p.release()
+        r.release()

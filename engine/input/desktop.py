@@ -157,9 +157,20 @@ class DesktopInput:
         return [Hand(side=self.side, thumb_tip=tuple(float(v) for v in self.point - off),
                      index_tip=tuple(float(v) for v in self.point + off), palm=None, confidence=1.0)]
 
-    def frame(self, t: float, mouse: Iterable[dict] = (), keys: Iterable[str] = (), appearance=None) -> InputFrame:
+    def guides(self):
+        """What the renderer shows of this adapter: the drawing plane or surface and the cursor."""
+        from buildingsketch.engine.render_guides import Guides
+
+        d = self.describe()
+        surface = self.surface.triangles() if self.mode == "extruded" and self.surface is not None else None
+        return Guides(plane_point=tuple(self.plane.point), plane_normal=tuple(self.plane.normal),
+                      plane_kind=d.get("kind", d.get("mode", "plane")), surface=surface,
+                      cursor=None if self.point is None else tuple(float(v) for v in self.point), pen_down=self.down)
+
+    def frame(self, t: float, mouse: Iterable[dict] = (), keys: Iterable[str] = (), appearance=None,
+              press: str | None = None, target: int | None = None) -> InputFrame:
+        """`press`/`target`: a panel click this tick (it wins over a key press)."""
         mouse, keys = list(mouse), [str(k).lower() for k in keys]
-        press = None
         for k in keys:
             kind, what = KEYMAP.get(k, (None, None))
             if kind == "plane":
@@ -183,4 +194,5 @@ class DesktopInput:
                 if self.down:
                     self.stroke.append(p)
         hands = self._hand(self.pinch_gap if self.down else self.open_gap)
-        return InputFrame(t=t, hands=hands, press=press, mouse=mouse, keys=keys, appearance=appearance)
+        return InputFrame(t=t, hands=hands, press=press, mouse=mouse, keys=keys, appearance=appearance,
+                          target=target if press == "apply" else None)

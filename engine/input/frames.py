@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-PRESSES = ("draw", "generate", "move", "cancel", "undo", "redo")
+PRESSES = ("draw", "generate", "move", "cancel", "undo", "redo", "apply")  # apply: the appearance panel
 SIDES = ("left", "right")
 JOINT_KEYS = ("thumb_tip", "index_tip", "palm")
 
@@ -104,6 +104,7 @@ class InputFrame:
     mouse: list[dict[str, Any]] = field(default_factory=list)  # {"type": down|move|up, "x", "y", "button"}
     keys: list[str] = field(default_factory=list)
     appearance: dict[str, Any] | None = None  # appearance panel change on this frame
+    target: int | None = None  # the block an "apply" press restyles (the app's selection)
 
     def hand(self, side: str) -> Hand | None:
         for h in self.hands:
@@ -124,6 +125,8 @@ class InputFrame:
             d["keys"] = list(self.keys)
         if self.appearance:
             d["appearance"] = dict(self.appearance)
+        if self.target is not None:
+            d["target"] = int(self.target)
         return d
 
     @classmethod
@@ -145,7 +148,10 @@ class InputFrame:
         app = d.get("appearance")
         if app is not None and not isinstance(app, dict):
             raise FrameError("'appearance' must be an object")
-        return cls(t=float(t), hands=[Hand.from_record(h) for h in hands], press=press,
+        target = d.get("target")
+        if target is not None and (isinstance(target, bool) or not isinstance(target, int) or target < 0):
+            raise FrameError("'target' must be a block id (a non-negative integer)")
+        return cls(t=float(t), hands=[Hand.from_record(h) for h in hands], press=press, target=target,
                    head=_pose(d.get("head"), "head"), controllers=list(d.get("controllers") or []),
                    mouse=list(d.get("mouse") or []), keys=[str(k) for k in d.get("keys") or []],
                    appearance=app)

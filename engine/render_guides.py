@@ -1,0 +1,190 @@
+"""What the renderer draws besides blocks: stroke ink, the drawing plane, the cursor and the Move
+mode handles, as plain unlit coloured triangles (float32 rows: x, y, z, r, g, b, a).
+
+Pure geometry from engine state and the app's `Guides` (no GL here), so it is testable without a
+context and never touches simulation state. Strokes become crossed ribbons (two quads per segment,
+at right angles) so that they read as tubes from any view without per-frame normals.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+INK_RGBA = (0.10, 0.22, 0.85, 1.0)  # the stroke being drawn and pending strokes: blue ink
+ACTIVE_RGBA = (0.05, 0.55, 0.95, 1.0)  # the stroke under the pen, lighter
+REJECTED_RGBA = (0.90, 0.12, 0.10, 1.0)  # strokes of a rejected Generate: red
+PLANE_RGBA = (0.25, 0.55, 0.95, 0.16)
+PLANE_EDGE_RGBA = (0.20, 0.45, 0.90, 0.75)
+CURSOR_RGBA = (0.98, 0.55, 0.05, 1.0)
+MOVE_HANDLE_RGBA = (0.98, 0.80, 0.10, 1.0)
+ROTATE_HANDLE_RGBA = (0.15, 0.80, 0.35, 1.0)
+GRABBED_RGBA = (1.0, 1.0, 1.0, 1.0)
+INK_WIDTH = 0.004  # metres: a 4 mm ribbon at workspace scale (strokes are 5-60 cm)
+
+
+@dataclass
+class Guides:
+    """Set by an app each tick (display only): the drawing plane or surface and the cursor."""
+
+    plane_point: tuple | None = None
+    plane_normal: tuple | None = None
+    plane_kind: str = "horizontal"  # horizontal | vertical | tilted | extruded | geometry
+    surface: np.ndarray | None = None  # (T, 3, 3) triangles of an extruded drawing surface
+    cursor: tuple | None = None  # the projected mouse / pinch point
+    pen_down: bool = False
+    plane_half: float = 0.25  # half size of the drawn plane square, metres
+    extra: dict = field(default_factory=dict)
+
+
+def _rows(tris: np.ndarray, rgba) -> np.ndarray:
+    tris = np.asarray(tris, dtype=np.float32).reshape(-1, 3)
+    col = np.broadcast_to(np.asarray(rgba, dtype=np.float32), (len(tris), 4))
+    return np.concatenate([tris, col], axis=1)
+
+
+def ribbon(points, width: float = INK_WIDTH) -> np.ndarray:
+    """Triangles (T*3, 3) of two crossed ribbons along a polyline."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 2:
+        return np.zeros((0, 3), dtype=np.float32)
+    d = p[1:] - p[:-1]
+    keep = np.linalg.norm(d, axis=1) > 1e-7
+    a, b, d = p[:-1][keep], p[1:][keep], d[keep]
+    if not len(d):
+        return np.zeros((0, 3), dtype=np.float32)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    up = np.where(np.abs(d[:, 1:2]) > 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    n1 = np.cross(d, up)
+    n1 /= np.linalg.norm(n1, axis=1)[:, None]
+    n2 = np.cross(d, n1)
+    h = width / 2.0
+    out = []
+    for n in (n1 * h, n2 * h):
+        a0, a1, b0, b1 = a - n, a + n, b - n, b + n
+        out.append(np.stack([a0, a1, b1, a0, b1, b0], axis=1))
+    return np.concatenate(out, axis=0).reshape(-1, 3).astype(np.float32)
+
+
+def marker(centre, size: float) -> np.ndarray:
+    """An octahedron (8 triangles) at `centre`: cursor and move handles."""
+    c = np.asarray(centre, dtype=np.float64)
+    s = float(size)
+    ax = [np.array(v) * s for v in ((1, 0, 0), (0, 1, 0), (0, 0, 1))]
+    tris = []
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            for sz in (-1, 1):
+                tris.append([c + sx * ax[0], c + sy * ax[1], c + sz * ax[2]])
+    return np.asarray(tris, dtype=np.float32).reshape(-1, 3)
+
+
+def ring(centre, radius: float, width: float = 0.003, n: int = 24) -> np.ndarray:
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    c = np.asarray(centre, dtype=np.float64)
+    pts = c + np.stack([np.cos(a) * radius, np.zeros_like(a), np.sin(a) * radius], axis=1)
+    return ribbon(pts, width)
+
+
+def plane_quad(point, normal, half: float) -> tuple[np.ndarray, np.ndarray]:
+    """(fill triangles, edge triangles) of a square of the plane centred on `point`."""
+    p = np.asarray(point, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / max(np.linalg.norm(n), 1e-9)
+    ref = np.array([0.0, 1.0, 0.0]) if abs(n[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(n, ref)
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    c = [p + (su * u + sv * v) * half for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    fill = np.array([c[0], c[1], c[2], c[0], c[2], c[3]], dtype=np.float32)
+    edge = ribbon(np.array(c + [c[0]]), width=0.002)
+    return fill, edge
+
+
+class StrokeInk:
+    """Ink triangles per stroke, cached: a finished stroke's ribbon is built once (rebuilt only
+    when its point count or rejected mark changes), the one being drawn every frame it grows."""
+
+    def __init__(self):
+        self._cache: dict[int, tuple[tuple, np.ndarray]] = {}
+
+    def rows(self, engine) -> np.ndarray:
+        if engine is None:
+            return np.zeros((0, 7), dtype=np.float32)
+        try:
+            strokes = engine.strokes(states=("drawing", "done"))
+        except Exception:  # a closed engine: no ink
+            return np.zeros((0, 7), dtype=np.float32)
+        out, seen = [], set()
+        for e, st in strokes:
+            seen.add(e)
+            if st.state == "drawing":
+                pts = np.array([x[1] for x in st.samples], dtype=np.float64).reshape(-1, 3) if st.samples else st.points
+                key = ("drawing", len(pts))
+                rgba = ACTIVE_RGBA
+            else:
+                pts = st.points
+                key = ("done", len(pts), bool(st.rejected))
+                rgba = REJECTED_RGBA if st.rejected else INK_RGBA
+            hit = self._cache.get(e)
+            if hit is None or hit[0] != key:
+                hit = (key, _rows(ribbon(pts), rgba))
+                self._cache[e] = hit
+            out.append(hit[1])
+        for e in [e for e in self._cache if e not in seen]:
+            del self._cache[e]
+        return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
+
+
+def handle_rows(engine) -> np.ndarray:
+    """Move mode: a move handle (top centre) and a rotate ring (first footprint corner) per alive
+    block, where the widget system grabs them; a grabbed handle is drawn white."""
+    if engine is None:
+        return np.zeros((0, 7), dtype=np.float32)
+    from buildingsketch.components import Transform, Widget
+    from buildingsketch.engine.placement import placed_footprint, placed_levels
+
+    try:
+        if engine.session.mode != "move":
+            return np.zeros((0, 7), dtype=np.float32)
+        with engine.active():
+            import esper
+
+            grabbed = {(w.target, w.kind) for _, w in esper.get_component(Widget) if w.grabbed}
+            out = []
+            for e, p in engine.blocks():
+                tr = engine.component(e, Transform)
+                fp = placed_footprint(p, tr)
+                top = placed_levels(p, tr)[1]
+                c = fp.mean(axis=0)
+                mv = np.array([c[0], top, c[1]])
+                rc = np.array([fp[0][0], top, fp[0][1]])
+                out.append(_rows(marker(mv, 0.012), GRABBED_RGBA if (e, "move") in grabbed else MOVE_HANDLE_RGBA))
+                col = GRABBED_RGBA if (e, "rotate") in grabbed else ROTATE_HANDLE_RGBA
+                out.append(_rows(np.concatenate([ring(rc, 0.015), marker(rc, 0.006)]), col))
+    except Exception:  # a closed engine: no handles
+        return np.zeros((0, 7), dtype=np.float32)
+    return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
+
+
+def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
+    """(translucent rows: plane or surface fill, opaque rows: plane edge and cursor)."""
+    empty = np.zeros((0, 7), dtype=np.float32)
+    if g is None:
+        return empty, empty
+    fill, solid = [], []
+    if g.surface is not None and len(g.surface):
+        fill.append(_rows(np.asarray(g.surface).reshape(-1, 3), PLANE_RGBA))
+    elif g.plane_point is not None and g.plane_normal is not None:
+        centre = np.asarray(g.plane_point, dtype=np.float64).copy()
+        if g.cursor is not None:  # the plane follows the cursor so the part in use is shown
+            cur = np.asarray(g.cursor, dtype=np.float64)
+            n = np.asarray(g.plane_normal, dtype=np.float64)
+            centre = cur - n * float(np.dot(cur - centre, n) / max(np.dot(n, n), 1e-12))
+        f, e = plane_quad(centre, g.plane_normal, g.plane_half)
+        fill.append(_rows(f, PLANE_RGBA))
+        solid.append(_rows(e, PLANE_EDGE_RGBA))
+    if g.cursor is not None:
+        solid.append(_rows(marker(g.cursor, 0.006 if g.pen_down else 0.009), CURSOR_RGBA))
+    cat = lambda xs: np.concatenate(xs, axis=0) if xs else empty  # noqa: E731
+    return cat(fill), cat(solid)
