@@ -205,6 +205,17 @@ def cmd_train(args) -> int:
     return int(train.run(args) or 0)
 
 
+def cmd_view(args) -> int:
+    from buildingsketch.engine import viewer
+
+    try:
+        out, n = viewer.write_view(args.path, args.out)
+    except viewer.ViewerError as e:
+        raise CLIError(str(e)) from None
+    print(f"wrote {out} ({n} block(s) listed); open it in a browser, no server needed")
+    return 0
+
+
 def cmd_app(args) -> int:
     name = args.command
     try:
@@ -237,6 +248,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="glb or obj (obj writes model.mtl too); repeat for both; default both")
     p.add_argument("--out", required=True)
     p.set_defaults(fn=cmd_export)
+    p = sub.add_parser("view", help="write a self-contained HTML page showing a model.glb (three.js) and its block list")
+    p.add_argument("path", metavar="DIR_OR_GLB", help="an output directory with model.glb (and report.json), or a .glb")
+    p.add_argument("--out", metavar="FILE.html", help="default: DIR/view.html, or the .glb's name with .html")
+    p.set_defaults(fn=cmd_view)
     p = sub.add_parser("plugins", help="list registered block types")
     p.add_argument("--json", action="store_true")
     p.set_defaults(fn=cmd_plugins)
