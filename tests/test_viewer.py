@@ -231,6 +231,13 @@ class DevTools:
         self.events: list[dict] = []
         self._id = 0
         threading.Thread(target=self._read, daemon=True).start()
+        try:
+            self._attach(size)
+        except BaseException:
+            self.close()  # no stray browser or profile folder when the start fails
+            raise
+
+    def _attach(self, size):
         page = next(t for t in self.call("Target.getTargets")["targetInfos"] if t["type"] == "page")
         self.session = self.call("Target.attachToTarget", {"targetId": page["targetId"], "flatten": True})["sessionId"]
         for domain in ("Runtime", "Log", "Page"):
@@ -252,18 +259,30 @@ class DevTools:
         msg = {"id": self._id, "method": method, "params": params or {}}
         if session:
             msg["sessionId"] = self.session
-        self.proc.stdin.write(json.dumps(msg).encode() + b"\0")
-        self.proc.stdin.flush()
+        try:
+            self.proc.stdin.write(json.dumps(msg).encode() + b"\0")
+            self.proc.stdin.flush()
+        except BrokenPipeError:
+            raise self._exited(method) from None
         end = time.monotonic() + timeout
         while True:
-            m = self.inbox.get(timeout=max(end - time.monotonic(), 0.01))
+            try:
+                m = self.inbox.get(timeout=max(end - time.monotonic(), 0.01))
+            except queue.Empty:
+                raise TimeoutError(f"chromium did not answer {method} in {timeout} s") from None
             if m is None:
-                raise RuntimeError(f"chromium exited during {method}")
+                raise self._exited(method)
             if m.get("id") == self._id:
                 if "error" in m:
                     raise RuntimeError(f"{method}: {m['error']}")
                 return m.get("result", {})
             self.events.append(m)
+
+    def _exited(self, method: str) -> RuntimeError:
+        self.stderr.flush()
+        with open(self.stderr.name, "rb") as f:
+            tail = f.read()[-2000:].decode(errors="replace")
+        return RuntimeError(f"chromium exited during {method}; its stderr ends:\n{tail}")
 
     def js(self, expression: str):
         r = self.call("Runtime.evaluate", {"expression": expression, "returnByValue": True}, session=True)
@@ -312,8 +331,9 @@ class DevTools:
 
     def close(self):
         try:
-            self.call("Browser.close", timeout=5)
-        except Exception:
+            if self.proc.poll() is None:
+                self.call("Browser.close", timeout=5)
+        except Exception:  # already gone or not answering: killed below
             pass
         try:
             self.proc.wait(10)
