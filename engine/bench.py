@@ -18,6 +18,7 @@ GROUPS = {
     "recognition": "buildingsketch.engine.bench_recognition",
     "generation": "buildingsketch.engine.bench_generation",
     "session": "buildingsketch.engine.bench_session",
+    "render": "buildingsketch.engine.bench_render",
 }
 
 

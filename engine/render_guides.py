@@ -108,11 +108,31 @@ class StrokeInk:
     def __init__(self):
         self._cache: dict[int, tuple[tuple, np.ndarray]] = {}
 
+    @staticmethod
+    def _shown(engine) -> list:
+        """The strokes on show: pending, the one being drawn, and those of rejected Generates
+        (set aside ones too). Looked up from the session's lists, not by scanning every stroke
+        ever drawn, so an idle frame with 1,000 blocks costs what one with 10 does."""
+        from buildingsketch.components import Stroke
+
+        s = engine.session
+        ids = list(s.pending_strokes)
+        if s.active_stroke is not None:
+            ids.append(s.active_stroke)
+        for r in s.rejected:
+            ids.extend(r.stroke_ids)
+        out = []
+        for e in dict.fromkeys(ids):
+            st = engine.try_component(e, Stroke)
+            if st is not None and st.state in ("drawing", "done"):
+                out.append((e, st))
+        return out
+
     def rows(self, engine) -> np.ndarray:
         if engine is None:
             return np.zeros((0, 7), dtype=np.float32)
         try:
-            strokes = engine.strokes(states=("drawing", "done"))
+            strokes = self._shown(engine)
         except Exception:  # a closed engine: no ink
             return np.zeros((0, 7), dtype=np.float32)
         out, seen = [], set()
