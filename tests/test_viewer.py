@@ -370,6 +370,7 @@ def session(browser, demo_dir):
     s["after_row"] = browser.js("JSON.stringify([document.body.dataset.selected, "
                                 "[...document.querySelectorAll('tr.selected')].map(tr => tr.dataset.blockId)])")
     s["shot_selected"] = browser.screenshot()
+    s["highlighted"] = browser.js("buildingsketchViewer.highlighted()")
     p = browser.js("JSON.stringify(buildingsketchViewer.screenPoint(3))")
     browser.click(**json.loads(p))
     time.sleep(0.1)
@@ -415,6 +416,8 @@ def test_browser_screenshot_shows_the_model(session):
 
 def test_browser_row_click_highlights_the_block(session):
     assert json.loads(session["after_row"]) == ["19", ["19"]]
+    # The cylinder's own meshes only: its dome (#23) is a child node in the glb and stays unlit.
+    assert session["highlighted"] and set(session["highlighted"]) == {19}
     before, after = _view_pixels(session, session["shot"]), _view_pixels(session, session["shot_selected"])
     changed = np.abs(after - before).max(axis=2) > 30
     assert changed.mean() > 0.003, "the highlight changed almost nothing"

@@ -220,6 +220,11 @@
     window.buildingsketchViewer = {
       select,
       blocks: () => [...nodes.keys()],
+      // The block id of each highlighted mesh (its nearest block node up the tree).
+      highlighted: () => (highlight ? highlight.meshes.map(([mesh]) => {
+        for (let o = mesh; o; o = o.parent) { const id = blockIdOf(o); if (id !== null) return id; }
+        return null;
+      }) : []),
       screenPoint(id) {
         if (!nodes.has(id)) return null;
         const box = new T.Box3();
