@@ -124,6 +124,7 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
     desk = DesktopInput(camera, engine=eng)
     ok, why = imgui_available()
     panels = Panels(WINDOW) if ok else None
+    args.panels = panels  # drivers (tests, the demo recording) click panel items by name
     if panels is None:
         print(f"no panels ({why}); the keyboard shortcuts work")
     else:

@@ -86,12 +86,12 @@ void main() {
 }
 """
 
-# Lambert + ambient, with a 3x3 PCF shadow-map lookup (the sun's depth map) where shadows are on
+# Lambert + ambient, with one filtered shadow-map lookup (the sun's depth map) where shadows are on
 _BLOCK_FS = """
 #version 330
 uniform vec3 light_dir;
 uniform float ambient;
-uniform sampler2D shadow_map;
+uniform sampler2DShadow shadow_map;
 uniform float shadows;
 in vec3 v_normal;
 in vec3 v_color;
@@ -100,12 +100,7 @@ out vec4 f_color;
 float lit() {
     vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
-    vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
-    float s = 0.0;
-    for (int i = -1; i <= 1; i++)
-        for (int j = -1; j <= 1; j++)
-            s += (p.z - 0.0015 > texture(shadow_map, p.xy + vec2(i, j) * texel).r) ? 0.0 : 1.0;
-    return s / 9.0;
+    return texture(shadow_map, vec3(p.xy, p.z - 0.0015));  // hardware compare, bilinear PCF
 }
 void main() {
     vec3 n = normalize(v_normal);
@@ -150,7 +145,7 @@ uniform vec3 ground;
 uniform vec3 grid;
 uniform vec3 eye;
 uniform float fade_dist;
-uniform sampler2D shadow_map;
+uniform sampler2DShadow shadow_map;
 uniform float shadows;
 in vec3 v_pos;
 in vec4 v_light;
@@ -165,16 +160,11 @@ float lines(vec2 xz, float s) {
 float lit() {
     vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
-    vec2 texel = 1.0 / vec2(textureSize(shadow_map, 0));
-    float s = 0.0;
-    for (int i = -1; i <= 1; i++)
-        for (int j = -1; j <= 1; j++)
-            s += (p.z - 0.002 > texture(shadow_map, p.xy + vec2(i, j) * texel).r) ? 0.0 : 1.0;
-    return s / 9.0;
+    return texture(shadow_map, vec3(p.xy, p.z - 0.002));  // hardware compare, bilinear PCF
 }
 void main() {
     vec2 xz = v_pos.xz;
-    float fade = 1.0 - smoothstep(fade_dist * 0.35, fade_dist, distance(v_pos, eye));
+    float fade = 1.0 - smoothstep(fade_dist * 0.4, fade_dist, distance(v_pos, eye));
     float line = max(lines(xz, step) * 0.6, lines(xz, step * 10.0)) * fade;
     vec2 a = abs(xz) / max(fwidth(xz), vec2(1e-6));
     float axis = (1.0 - min(min(a.x, a.y) / 1.5, 1.0)) * fade;
@@ -312,7 +302,8 @@ class Renderer:
         self._pool = _BlockPool(ctx, (self._block_prog, self._depth_prog))
         self.shadows = bool(shadows)
         self._shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
-        self._shadow_tex.compare_func = ""  # read raw depth; the shaders compare (PCF)
+        self._shadow_tex.compare_func = "<="  # the shaders' sampler2DShadow compares; LINEAR: 2x2 PCF
+        self._shadow_tex.filter = (ctx.LINEAR, ctx.LINEAR)
         self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
         self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
         self._shadow_key = None  # (pool version, light box): the map is redrawn only when it changes
@@ -405,7 +396,8 @@ class Renderer:
         gp["ground"].value = GROUND_RGB
         gp["grid"].value = GRID_RGB
         gp["eye"].value = tuple(float(v) for v in eye)
-        gp["fade_dist"].value = float(ground_half)
+        # lines fade out from ~the view distance to 2.5x it: near ones crisp, far ones gone
+        gp["fade_dist"].value = max(float(np.linalg.norm(np.asarray(eye) - centre)) * 2.5, 0.3)
         gp["shadows"].value = 1.0 if use_shadows else 0.0
         gp["shadow_map"].value = 0
         self._render(self._ground_vao, ctx.TRIANGLES, 6)

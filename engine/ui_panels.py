@@ -91,6 +91,7 @@ class Panels:
         self._textures: dict[int, object] = {}
         self.selected: int | None = None  # the block Apply restyles (last grabbed in Move mode)
         self.clicks: list[str] = []  # every press the panels made (tests)
+        self.items: dict[str, tuple[float, float, float, float]] = {}  # laid-out items by name
         self.frames = 0
 
     # -- input ---------------------------------------------------------------------------------
@@ -148,6 +149,7 @@ class Panels:
                 imgui.push_style_color(imgui.Col_.button, (0.45, 0.65, 0.95, 1.0))
             if imgui.button(f"{text}##basic", (78, 0)) and out.press is None:
                 out.press = press
+            self._item(text)
             if active:
                 imgui.pop_style_color()
         rects.append(self._window_rect())
@@ -163,20 +165,25 @@ class Panels:
         change: dict = {}
         imgui.push_item_width(140)
         for key, name, choices, cur in (("wall", "wall material", WALLS, wall), ("window", "window type", WINDOWS, window)):
-            if imgui.begin_combo(name, cur):
+            opened = imgui.begin_combo(name, cur)
+            self._item(key)
+            if opened:
                 rects.append(self._window_rect())  # the open list is a popup window outside the panel
                 for c in choices:
                     if imgui.selectable(c, c == cur)[0] and c != cur:
                         change[key] = c
+                    self._item(f"{key}:{c}")
                 imgui.end_combo()
         ch, fv = imgui.slider_float("floor height (m)", floor, FLOOR_RANGE[0], FLOOR_RANGE[1], "%.1f")
         if ch:
             change["floor_height"] = round(float(fv), 1)
+        self._item("floor_height")
         imgui.pop_item_width()
         target = self._apply_target(engine)
         what = "no block yet" if target is None else f"block {target[0]} ({target[1]})"
         if imgui.button("Apply##appearance", (120, 0)) and out.press is None and target is not None:
             out.press, out.target = "apply", target[0]
+        self._item("Apply")
         imgui.same_line()
         imgui.text_disabled(f"to {what}")
         rects.append(self._window_rect())
@@ -206,6 +213,16 @@ class Panels:
             self.clicks.append(out.press)
         self.frames += 1
         return out
+
+    def _item(self, name: str) -> None:
+        """Where the last laid-out item is (window pixels): `items[name]` = (x0, y0, x1, y1).
+        Drivers of the app (tests, the demo recording) click items by name through it."""
+        a, b = self.imgui.get_item_rect_min(), self.imgui.get_item_rect_max()
+        self.items[name] = (a.x, a.y, b.x, b.y)
+
+    def click_at(self, name: str) -> tuple[float, float]:
+        x0, y0, x1, y1 = self.items[name]
+        return (x0 + x1) / 2.0, (y0 + y1) / 2.0
 
     def _window_rect(self):
         p, s = self.imgui.get_window_pos(), self.imgui.get_window_size()

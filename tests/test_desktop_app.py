@@ -75,18 +75,39 @@ def script_panel(n):
         return [{"type": "up", "x": GEN[0], "y": GEN[1], "button": "left"}], []
     return script(n) if n < 6 + len(path) else ([], [])
 
+APPLY = len(sys.argv) > 4 and sys.argv[4] == "apply"
+A0 = 20 + len(path)  # the block exists by then
+
+def click(name):
+    x, y = args.panels.click_at(name)
+    return [{"type": "move", "x": x, "y": y}, {"type": "down", "x": x, "y": y, "button": "left"}]
+
+def up(name):
+    x, y = args.panels.click_at(name)
+    return [{"type": "up", "x": x, "y": y, "button": "left"}]
+
+def script_apply(n):  # Return makes the block; then wall material -> glass, Apply, on the panel
+    steps = {A0: click("wall"), A0 + 1: up("wall"), A0 + 4: click("wall:glass") if n == A0 + 4 else [],
+             A0 + 5: up("wall:glass") if n == A0 + 5 else [], A0 + 8: click("Apply") if n == A0 + 8 else [],
+             A0 + 9: up("Apply") if n == A0 + 9 else []} if n >= A0 else {}
+    if n in steps:
+        return steps[n], []
+    return script(n) if n < A0 else ([], [])
+
 shots = {}
 def on_frame(n, eng, renderer):
     if n == 3 + len(path) - 2:  # mid-stroke: the picture the user sees
         shots["mid"] = np.asarray(renderer.read_image())
 
 args = types.SimpleNamespace(record=sys.argv[2], save=sys.argv[3], open=None)
-rc = apps.run_desktop(args, max_frames=16 + len(path), script=script_panel if PANEL else script, on_frame=on_frame)
+rc = apps.run_desktop(args, max_frames=(A0 + 16) if APPLY else 16 + len(path),
+                      script=script_panel if PANEL else script_apply if APPLY else script, on_frame=on_frame)
 if "mid" in shots:
     from PIL import Image
     Image.fromarray(shots["mid"]).save(sys.argv[2] + ".mid.png")
 eng = args.engine
-out = [{"type": p.block_type, "size": np.ptp(p.footprint, axis=0).tolist(), "top": p.top_y} for _, p in eng.blocks()]
+out = [{"type": p.block_type, "size": np.ptp(p.footprint, axis=0).tolist(), "top": p.top_y, "id": int(e),
+        "wall": p.appearance.wall} for e, p in eng.blocks()]
 print(json.dumps({"rc": rc, "blocks": out, "frames": eng.session.frame_index + 1}))
 eng.close()
 """
@@ -170,6 +191,28 @@ def test_panel_click_is_a_recorded_press(display, tmp_path):
     assert ink.sum() > 200, "no ink mid-stroke"
     panel = mid[12:85, 12:270]
     assert (np.abs(panel - mid[300, 1200]).max(axis=2) > 40).mean() > 0.05, "no panel"
+
+
+def test_apply_on_the_appearance_panel_restyles_and_is_recorded(display, tmp_path):
+    """Wall material -> glass in the combo, then Apply, all clicks: the frames carry the
+    appearance change and an 'apply' press with the block as target; the block is restyled."""
+    import json
+    import sys
+
+    pytest.importorskip("imgui_bundle")
+    from buildingsketch.engine.recording import read_recording
+
+    rec = tmp_path / "apply.bsrec"
+    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "a.bsscene"),
+                        "apply"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    (block,) = doc["blocks"]
+    assert block["wall"] == "glass"
+    frames = read_recording(rec).frames
+    assert [f.appearance for f in frames if f.appearance] == [{"wall": "glass"}]
+    applied = [f for f in frames if f.press == "apply"]
+    assert len(applied) == 1 and applied[0].target == block["id"]
 
 
 def test_sigterm_saves_and_closes_the_recording(display, tmp_path):
