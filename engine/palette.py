@@ -35,7 +35,7 @@ LOOKS: dict[str, Look] = {
     "wall": WALL_LOOKS[DEFAULT_WALL],
     "glass": Look((0.55, 0.72, 0.86, 0.45), 0.1, 0.05),  # windows: bluish, translucent
     "frame": Look((0.16, 0.16, 0.18, 1.0), 0.4, 0.5),
-    "roof": Look((0.72, 0.33, 0.20, 1.0), 0.0, 0.8),  # terracotta
+    "roof": Look((0.34, 0.37, 0.42, 1.0), 0.0, 0.8),  # slate: reads apart from every wall kind (brick too)
     "stairs": Look((0.52, 0.52, 0.54, 1.0), 0.0, 0.9),
     "ground": Look((0.44, 0.52, 0.36, 1.0), 0.0, 1.0),
 }
