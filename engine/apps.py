@@ -94,12 +94,17 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
     keys: list[str] = []
     stop: list[str] = []
 
+    last_pos: list[tuple[float, float]] = []
+
     def on_button(_w, button, action, _mods):
         if button == glfw.MOUSE_BUTTON_LEFT:
-            x, y = glfw.get_cursor_pos(win)
+            # where the pointer was at this event (the last motion event before it), not where it
+            # is now: at a slow frame rate glfw.get_cursor_pos has already moved on
+            x, y = last_pos[-1] if last_pos else glfw.get_cursor_pos(win)
             mouse.append({"type": "down" if action == glfw.PRESS else "up", "x": x, "y": y, "button": "left"})
 
     def on_move(_w, x, y):
+        last_pos[:] = [(x, y)]
         mouse.append({"type": "move", "x": x, "y": y})
 
     def on_key(_w, key, _sc, action, mods):

@@ -26,13 +26,15 @@ def _frame_times(renderer, eng, n: int) -> tuple[np.ndarray, np.ndarray]:
     ctx = renderer.ctx
     renderer.draw(eng)  # warm: shaders, the shadow map of this scene
     ctx.finish()
-    cpu, out = np.empty(n), np.empty(n)
+    cpu, out, py = np.empty(n), np.empty(n), np.empty(n)
     for i in range(n):
         t0 = time.perf_counter()
         renderer.draw(eng)
         t1 = time.perf_counter()
         ctx.finish()
         cpu[i], out[i] = (t1 - t0) * 1000.0, (time.perf_counter() - t0) * 1000.0
+        py[i] = cpu[i] - renderer.gl_draw_ms
+    _frame_times.python_ms = py
     return cpu, out
 
 
@@ -58,6 +60,7 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
             try:
                 _attach(small, eng)
                 cpu, t = _frame_times(small, eng, frames)
+                py = _frame_times.python_ms
                 calls, verts = small.block_draw_calls, small._pool.end
             finally:
                 small.release()
@@ -70,6 +73,7 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
         finally:
             eng.close()
         res[n] = {"p50": float(np.median(t)), "p99": float(np.percentile(t, 99)), "vertices": verts,
+                  "py_p50": float(np.median(py)),
                   "cpu_p50": float(np.median(cpu)), "cpu_p99": float(np.percentile(cpu, 99)),
                   "full_p50": float(np.median(tf)), "block_draw_calls": calls}
     return res
@@ -87,6 +91,8 @@ def run(quick: bool = False) -> list[dict]:
         target = "<= 2 ms, <= 1.5x the 10-block figure" if n == 1000 else ""
         rows.append(_row(f"renderer CPU (draw, no finish), 64x64 no MSAA, {n} idle blocks, p50", r["cpu_p50"], "ms", target))
         rows.append(_row(f"renderer CPU (draw, no finish), 64x64 no MSAA, {n} idle blocks, p99", r["cpu_p99"], "ms"))
+        rows.append(_row(f"renderer Python work (draw minus time inside GL draw calls), {n} idle blocks, p50",
+                         r["py_p50"], "ms"))
         rows.append(_row(f"draw + finish, 64x64 no MSAA, {n} idle blocks, p50", r["p50"], "ms"))
         rows.append(_row(f"draw + finish, 64x64 no MSAA, {n} idle blocks, p99", r["p99"], "ms"))
         rows.append(_row(f"vertices drawn per frame, {n} blocks", r["vertices"], "vertices"))

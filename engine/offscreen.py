@@ -308,6 +308,7 @@ class Renderer:
         self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
         self._shadow_key = None  # (pool version, light box): the map is redrawn only when it changes
         self._version = 0  # bumped on every block change
+        self._light_cache = None  # (version, light) -> the sun's matrix bytes
         samples = int(min(samples, getattr(ctx, "max_samples", 0) or 0))
         self.samples = samples if samples >= 2 else 0
         # a texture, not a renderbuffer, so the VR app can hand it to the compositor
@@ -325,6 +326,7 @@ class Renderer:
         self.frames = 0
         self.draw_calls = 0  # GL draw calls of the last frame (tests check batching)
         self.block_draw_calls = 0  # of which block geometry (colour pass)
+        self.gl_draw_ms = 0.0  # time of the last frame spent inside GL draw calls (the driver's work)
         self.last_draw_ms = 0.0
         self.camera = None  # a projection.Camera for view "camera" (the desktop and VR apps)
         self.default_view = "three_quarter"
@@ -349,7 +351,9 @@ class Renderer:
         """Every draw goes through here so that tests can count draw calls."""
         if vertices <= 0:
             return
+        t0 = time.perf_counter()
         vao.render(mode, vertices=vertices, first=first)
+        self.gl_draw_ms += (time.perf_counter() - t0) * 1000.0
         self.draw_calls += 1
         if block:
             self.block_draw_calls += 1
@@ -359,14 +363,18 @@ class Renderer:
 
         t0 = time.perf_counter()
         self.draw_calls = self.block_draw_calls = 0
+        self.gl_draw_ms = 0.0
         view = view or self.default_view
         ctx = self.ctx
         mvp, light, ground_half, centre, eye = self._camera(view)
         lo, hi = self.bounds()
         cx, cz = centre[0], centre[2]
         h, y = ground_half, -1e-4
-        light_mvp = self._light_matrix(light, lo, hi, centre, ground_half)
-        light_bytes = light_mvp.T.astype(np.float32).tobytes()
+        lkey = (self._version, tuple(light))
+        if self._light_cache is None or self._light_cache[0] != lkey:  # changes only with the blocks
+            light_mvp = self._light_matrix(light, lo, hi, centre, ground_half)
+            self._light_cache = (lkey, light_mvp.T.astype(np.float32).tobytes())
+        light_bytes = self._light_cache[1]
         use_shadows = self.shadows and bool(self._pool.ranges)
         if use_shadows:
             key = (self._version, light_bytes)
@@ -409,7 +417,11 @@ class Renderer:
         bp["ambient"].value = 0.4
         bp["shadows"].value = 1.0 if use_shadows else 0.0
         bp["shadow_map"].value = 0
+        # generated meshes are checked closed, consistently wound and outward (engine/validity.py),
+        # so back faces are never seen: culling them halves the triangles the driver sets up
+        ctx.enable(ctx.CULL_FACE)
         self._render(self._pool.vaos[0], ctx.TRIANGLES, self._pool.end, block=True)
+        ctx.disable(ctx.CULL_FACE)
 
         # ink, handles and cursor (opaque), then the drawing plane (translucent, no depth write)
         fill, solid = guide_rows(self.guides)

@@ -78,6 +78,7 @@ class DesktopInput:
         self.stroke: list[np.ndarray] = []  # points of the stroke being drawn
         self.last_stroke: np.ndarray | None = None
         self.messages: list[str] = []
+        self._backlog: list[dict] = []  # events after a button-down, for the next frame
 
     # -- targets -------------------------------------------------------------------------------
     def meshes(self) -> list:
@@ -177,6 +178,15 @@ class DesktopInput:
                 self.plane_command(what)
             elif kind == "press" and press is None:
                 press = what  # one panel press per frame; further ones wait for the next key event
+        # A frame's hand is sampled where its last event leaves the cursor; a press must be
+        # sampled where it happened (a slow frame can hold the press and the drag after it), so
+        # the events after a button-down wait for the next frame.
+        mouse = self._backlog + mouse
+        self._backlog = []
+        for i, ev in enumerate(mouse):
+            if ev.get("type") == "down" and ev.get("button", "left") == "left" and i + 1 < len(mouse):
+                self._backlog, mouse = mouse[i + 1:], mouse[:i + 1]
+                break
         for ev in mouse:
             self.cursor = (float(ev["x"]), float(ev["y"]))
             if ev.get("button", "left") != "left" and ev.get("type") in ("down", "up"):
