@@ -20,9 +20,10 @@ from buildingsketch.engine.bench import _row, populated_engine
 COUNTS = (10, 100, 1000)
 
 
-def _frame_times(renderer, eng, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _frame_times(renderer, eng, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(draw() alone: the CPU work and GL submission, draw() + finish: with the GL driver's own
-    work, which on llvmpipe includes transforming every vertex on the CPU), ms per frame."""
+    work, which on llvmpipe includes transforming every vertex on the CPU, draw() minus the time
+    inside GL draw calls: the renderer's Python work), ms per frame."""
     ctx = renderer.ctx
     renderer.draw(eng)  # warm: shaders, the shadow map of this scene
     ctx.finish()
@@ -34,8 +35,7 @@ def _frame_times(renderer, eng, n: int) -> tuple[np.ndarray, np.ndarray]:
         ctx.finish()
         cpu[i], out[i] = (t1 - t0) * 1000.0, (time.perf_counter() - t0) * 1000.0
         py[i] = cpu[i] - renderer.gl_draw_ms
-    _frame_times.python_ms = py
-    return cpu, out
+    return cpu, out, py
 
 
 def _attach(renderer, eng) -> None:
@@ -59,8 +59,7 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
             small = Renderer((64, 64), samples=0)
             try:
                 _attach(small, eng)
-                cpu, t = _frame_times(small, eng, frames)
-                py = _frame_times.python_ms
+                cpu, t, py = _frame_times(small, eng, frames)
                 calls, verts = small.block_draw_calls, small._pool.end
             finally:
                 small.release()

@@ -20,7 +20,7 @@ CURSOR_RGBA = (0.98, 0.55, 0.05, 1.0)
 MOVE_HANDLE_RGBA = (0.98, 0.80, 0.10, 1.0)
 ROTATE_HANDLE_RGBA = (0.15, 0.80, 0.35, 1.0)
 GRABBED_RGBA = (1.0, 1.0, 1.0, 1.0)
-INK_WIDTH = 0.004  # metres: a 4 mm ribbon at workspace scale (strokes are 5-60 cm)
+INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
 
 @dataclass

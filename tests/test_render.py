@@ -178,27 +178,35 @@ def test_pending_stroke_is_inked_along_its_projection(make_engine):
         r.release()
 
 
-def test_rejected_stroke_is_drawn_in_the_rejected_colour(make_engine):
+def test_rejected_stroke_is_drawn_in_the_rejected_colour():
+    """A Generate the built-in plug-ins reject (a flat line: no shed slope) keeps its stroke,
+    marked rejected: drawn red, no longer in ink blue."""
+    from buildingsketch.engine import world
+    from buildingsketch.engine.config import Config
     from buildingsketch.engine.render_guides import INK_RGBA, REJECTED_RGBA
 
-    eng = make_engine(generation_worker=False)
+    eng = world.Engine(Config(generation_worker=False))
     r = offscreen.Renderer(SMALL, samples=0)
     r.camera, r.default_view = _camera(), "camera"
     eng.renderer = r
     try:
-        _pending_line(eng)
-        before = _ink_mask(r.read_image(), REJECTED_RGBA).sum()
+        script = _pending_line(eng)
+        assert _ink_mask(r.read_image(), REJECTED_RGBA).sum() == 0
         assert _ink_mask(r.read_image(), INK_RGBA).sum() > 15
+        more = SessionScript()
+        more.t = script.t
+        more.press("generate").idle(15)
+        eng.run(more.frames)
+        assert eng.session.rejected and not eng.blocks()
         (e, st), = eng.strokes(states=("done",))
-        st.rejected = True  # what the generation system sets on a rejected Generate's strokes
-        r.draw(eng)
+        assert st.rejected
         img = r.read_image()
-        assert before == 0
         assert _ink_mask(img, REJECTED_RGBA).sum() > 15
         assert _ink_mask(img, INK_RGBA).sum() < 5
     finally:
         eng.renderer = None
         r.release()
+        eng.close()
 
 
 def test_plane_cursor_and_move_handles_are_drawn(make_engine):
