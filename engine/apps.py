@@ -14,6 +14,7 @@ from buildingsketch.engine.cli import CLIError
 
 WINDOW = (1280, 800)
 DESKTOP_HELP = ("panels: click | drag: draw | Enter: generate | Backspace: cancel | Ctrl+Z/Y: undo/redo | M/D: move/draw mode | "
+                "A: apply appearance to the selected block | "
                 "H/V/E/G: horizontal/vertical/extruded/geometry plane | [ ]: plane height")
 
 
@@ -157,6 +158,7 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
                 at = None
                 if label is not None and desk.point is not None:
                     at = (label, *camera.to_pixel(desk.point))
+                panels.selected = desk.selected
                 ui = panels.frame(mouse, eng.session, dt=dt, status=status, label=at, engine=eng)
                 press, appearance, target, scene_mouse = ui.press, ui.appearance, ui.target, ui.mouse
             frame = desk.frame(t, scene_mouse, keys, appearance=appearance, press=press, target=target)

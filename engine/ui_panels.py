@@ -89,7 +89,7 @@ class Panels:
         self._scene_down = False  # a press that began in the scene (a stroke): the scene's until up
         self._gl = None  # (program, vbo, ibo, vao) once a GL context is given
         self._textures: dict[int, object] = {}
-        self.selected: int | None = None  # the block Apply restyles (last grabbed in Move mode)
+        self.selected: int | None = None  # the block Apply restyles (the app sets it: last clicked in Move mode)
         self.clicks: list[str] = []  # every press the panels made (tests)
         self.items: dict[str, tuple[float, float, float, float]] = {}  # laid-out items by name
         self.frames = 0
@@ -134,7 +134,6 @@ class Panels:
         io.delta_time = max(float(dt), 1e-4)
         out = PanelInput()
         out.mouse = self._route(mouse)
-        self._track_selection(engine)
         imgui.new_frame()
         rects = []
         mode = getattr(session, "mode", "draw")
@@ -227,22 +226,6 @@ class Panels:
     def _window_rect(self):
         p, s = self.imgui.get_window_pos(), self.imgui.get_window_size()
         return (p.x, p.y, p.x + s.x, p.y + s.y)
-
-    def _track_selection(self, engine) -> None:
-        """Selection = the block whose handle was last grabbed in Move mode (display state)."""
-        if engine is None:
-            return
-        try:
-            import esper
-
-            from buildingsketch.components import Widget
-
-            with engine.active():
-                for _, w in esper.get_component(Widget):
-                    if w.grabbed:
-                        self.selected = w.target
-        except Exception:  # a closed engine
-            return
 
     def _apply_target(self, engine):
         if engine is None:

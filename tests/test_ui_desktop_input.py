@@ -37,3 +37,29 @@ def test_panel_press_wins_and_only_apply_carries_a_target():
     f = d.frame(0.01, [], press="apply", target=5)
     assert f.press == "apply" and f.target == 5
     assert d.frame(0.02, [], keys=["return"]).press == "generate"
+
+
+def test_a_click_in_move_mode_selects_the_block_apply_restyles(make_engine):
+    """Move mode: a press on a block selects it; Apply (the A key here) targets it, not the
+    newest block, and the input system restyles that one."""
+    from buildingsketch.engine.input.synth import SessionScript
+    from buildingsketch.engine.runner import run_entries
+
+    from conftest import square
+
+    eng = make_engine(generation_worker=False)
+    run_entries(eng, [{"strokes": [square(-0.1, 0.0, 0.2, 0.04)]}, {"strokes": [square(0.1, 0.0, 0.2, 0.04)]}])
+    (first, _), (newest, _) = eng.blocks()
+    cam = _cam()
+    d = DesktopInput(cam, engine=eng)
+    eng.session.mode = "move"
+    x, y = cam.to_pixel((-0.1, 0.1, 0.04))  # the first block's front wall
+    f = d.frame(10.0, [{"type": "down", "x": x, "y": y, "button": "left"}, {"type": "up", "x": x, "y": y, "button": "left"}])
+    assert d.selected == first
+    f = d.frame(10.1, [], keys=["a"], appearance={"wall": "wood"})
+    assert f.press == "apply" and f.target == first
+    sc = SessionScript()
+    sc.t = 10.2
+    eng.run([f] + sc.idle(3).frames)
+    walls = {e: p.appearance.wall for e, p in eng.blocks()}
+    assert walls[first] == "wood" and walls[newest] != "wood"

@@ -17,7 +17,9 @@ without a camera. The raw mouse events and keys are kept in the frame too.
 
 Keys (KEYMAP, names as a windowing toolkit reports them, lower case): h horizontal plane,
 v vertical plane, e extruded surface, g geometry, [ ] lower/raise the plane; Return/space
-generate, BackSpace/Escape cancel, ctrl+z undo, ctrl+y redo, m move mode, d draw mode.
+generate, BackSpace/Escape cancel, ctrl+z undo, ctrl+y redo, m move mode, d draw mode, a apply
+the appearance to the selected block: the block last clicked in Move mode (`selected`), else the
+newest one.
 """
 from __future__ import annotations
 
@@ -35,7 +37,7 @@ KEYMAP = {
     "return": ("press", "generate"), "enter": ("press", "generate"), "space": ("press", "generate"),
     "backspace": ("press", "cancel"), "escape": ("press", "cancel"),
     "ctrl+z": ("press", "undo"), "ctrl+y": ("press", "redo"), "ctrl+shift+z": ("press", "redo"),
-    "m": ("press", "move"), "d": ("press", "draw"),
+    "m": ("press", "move"), "d": ("press", "draw"), "a": ("press", "apply"),
 }
 
 
@@ -79,6 +81,7 @@ class DesktopInput:
         self.last_stroke: np.ndarray | None = None
         self.messages: list[str] = []
         self._backlog: list[dict] = []  # events after a button-down, for the next frame
+        self.selected: int | None = None  # the block last clicked in Move mode (Apply's target)
 
     # -- targets -------------------------------------------------------------------------------
     def meshes(self) -> list:
@@ -146,6 +149,19 @@ class DesktopInput:
         elif what == "geometry":
             self.use_geometry()
 
+    def pick(self, px: float, py: float) -> int | None:
+        """The alive block under a pixel (nearest hit), or None."""
+        if self.engine is None:
+            return None
+        from buildingsketch.components import Transform
+        from buildingsketch.engine.placement import placed_mesh
+
+        blocks = self.engine.blocks()
+        meshes = [placed_mesh(p, self.engine.component(e, Transform)) for e, p in blocks]
+        o, d = pixel_ray(self.camera, px, py)
+        hit = ray_meshes(o, d, meshes)
+        return None if hit is None else int(blocks[hit[1]][0])
+
     def project(self, px: float, py: float) -> np.ndarray | None:
         o, d = pixel_ray(self.camera, px, py)
         return project_ray(o, d, self.target(), fallback=self.plane)
@@ -193,6 +209,9 @@ class DesktopInput:
                 continue
             if ev.get("type") == "down":
                 self.down, self.stroke = True, []
+                if self.engine is not None and self.engine.session.mode == "move":
+                    picked = self.pick(*self.cursor)
+                    self.selected = picked if picked is not None else self.selected
             elif ev.get("type") == "up" and self.down:
                 self.down = False
                 if len(self.stroke) >= 2:
@@ -204,5 +223,7 @@ class DesktopInput:
                 if self.down:
                     self.stroke.append(p)
         hands = self._hand(self.pinch_gap if self.down else self.open_gap)
+        if press == "apply" and target is None:
+            target = self.selected  # None: the input system takes the newest block
         return InputFrame(t=t, hands=hands, press=press, mouse=mouse, keys=keys, appearance=appearance,
                           target=target if press == "apply" else None)
