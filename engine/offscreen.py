@@ -359,7 +359,7 @@ class Renderer:
             self.block_draw_calls += 1
 
     def draw(self, engine=None, view: str | None = None) -> None:
-        from buildingsketch.engine.render_guides import guide_rows, handle_rows
+        from buildingsketch.engine.render_guides import guide_rows, handle_rows, selection_rows
 
         t0 = time.perf_counter()
         self.draw_calls = self.block_draw_calls = 0
@@ -427,6 +427,8 @@ class Renderer:
         fill, solid = guide_rows(self.guides)
         ink = self._ink.rows(engine)
         handles = handle_rows(engine)
+        if self.guides is not None and self.guides.selected is not None:
+            handles = np.concatenate([handles, selection_rows(engine, self.guides.selected)], axis=0)
         self._guide_prog["mvp"].write(mvp_bytes)
         opaque = np.concatenate([ink, handles, solid], axis=0)
         self._draw_guides(opaque)

@@ -20,6 +20,7 @@ CURSOR_RGBA = (0.98, 0.55, 0.05, 1.0)
 MOVE_HANDLE_RGBA = (0.98, 0.80, 0.10, 1.0)
 ROTATE_HANDLE_RGBA = (0.15, 0.80, 0.35, 1.0)
 GRABBED_RGBA = (1.0, 1.0, 1.0, 1.0)
+SELECTED_RGBA = (0.98, 0.80, 0.10, 1.0)  # the selected block's top outline
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
 
@@ -34,6 +35,7 @@ class Guides:
     cursor: tuple | None = None  # the projected mouse / pinch point
     pen_down: bool = False
     plane_half: float = 0.25  # half size of the drawn plane square, metres
+    selected: int | None = None  # the selected block (Move mode): outlined on its top
     extra: dict = field(default_factory=dict)
 
 
@@ -154,6 +156,27 @@ class StrokeInk:
         for e in [e for e in self._cache if e not in seen]:
             del self._cache[e]
         return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
+
+
+def selection_rows(engine, block: int | None) -> np.ndarray:
+    """An outline of the selected block's footprint at its top (what Apply will restyle)."""
+    empty = np.zeros((0, 7), dtype=np.float32)
+    if engine is None or block is None:
+        return empty
+    from buildingsketch.components import Primitive, Transform
+    from buildingsketch.engine.placement import placed_footprint, placed_levels
+
+    try:
+        p = engine.try_component(block, Primitive)
+        if p is None or not p.alive:
+            return empty
+        tr = engine.component(block, Transform)
+        fp = placed_footprint(p, tr)
+        top = placed_levels(p, tr)[1] + 0.002
+    except Exception:  # a closed engine
+        return empty
+    loop = np.array([[x, top, z] for x, z in list(fp) + [fp[0]]])
+    return _rows(ribbon(loop, width=0.004), SELECTED_RGBA)
 
 
 def handle_rows(engine) -> np.ndarray:

@@ -229,7 +229,12 @@ def test_plane_cursor_and_move_handles_are_drawn(make_engine):
         eng.session.mode = "move"
         r.guides = None  # the translucent plane would tint the handles
         r.draw(eng)
-        assert _ink_mask(r.read_image(), MOVE_HANDLE_RGBA, 30).sum() > 3
+        moving = _ink_mask(r.read_image(), MOVE_HANDLE_RGBA, 30).sum()
+        assert moving > 3
+        # the selected block gets an outline on its top, in the handle colour
+        r.guides = Guides(selected=eng.blocks()[0][0])
+        r.draw(eng)
+        assert _ink_mask(r.read_image(), MOVE_HANDLE_RGBA, 30).sum() > moving + 20
     finally:
         r.release()
 

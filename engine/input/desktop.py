@@ -182,7 +182,8 @@ class DesktopInput:
         surface = self.surface.triangles() if self.mode == "extruded" and self.surface is not None else None
         return Guides(plane_point=tuple(self.plane.point), plane_normal=tuple(self.plane.normal),
                       plane_kind=d.get("kind", d.get("mode", "plane")), surface=surface,
-                      cursor=None if self.point is None else tuple(float(v) for v in self.point), pen_down=self.down)
+                      cursor=None if self.point is None else tuple(float(v) for v in self.point), pen_down=self.down,
+                      selected=self.selected)
 
     def frame(self, t: float, mouse: Iterable[dict] = (), keys: Iterable[str] = (), appearance=None,
               press: str | None = None, target: int | None = None) -> InputFrame:
