@@ -168,7 +168,7 @@ def run(quick: bool = False) -> list[dict]:
     by_n: dict[int, list] = {}
     for s, _, _ in pool:
         by_n.setdefault(len(s), []).append(s)
-    for s in pool[:20]:
+    for s, _, _ in pool[:20]:
         recognize(s, registry=reg)
     allat = []
     for k in range(1, 6):

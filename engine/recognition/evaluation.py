@@ -19,7 +19,7 @@ import numpy as np
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition import human
 
-SHIFTED_SEED = 424242
+SHIFTED_SEED = 20261216  # fresh for the final figures: 424242 was used while the models were chosen
 NEG_SEED = 434343
 CAL_SEED = 454545
 

@@ -188,7 +188,7 @@ def _uniform(allp, sizes, starts, ends, sid):
     return out, cnt, nst, nst + cnt - 1, nsid
 
 
-def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | None:
+def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None = None) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
     recognise (no points, no extent, too many strokes). (Written for few numpy calls: this is
     most of recognize()'s time.)"""
@@ -211,6 +211,9 @@ def classifier_features(strokes: list[np.ndarray], seq=None) -> np.ndarray | Non
     allp, sizes, starts, ends, sid = _declutter(allp, sizes, starts, ends, sid)
     allp, sizes, starts, ends, sid = _uniform(allp, sizes, starts, ends, sid)
     N = len(allp)
+    if keep is not None:  # the highest stroke, decluttered and resampled, for geometry.py
+        k = int(np.argmax(np.add.reduceat(allp[:, 1], starts) / sizes)) if n > 1 else 0
+        keep["top"] = allp[starts[k]:ends[k] + 1]
     # light smoothing against jitter: 5-point moving average within each stroke (about 2% of
     # the drawing's path length, whatever the input's sampling)
     ii = np.arange(N)

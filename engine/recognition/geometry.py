@@ -79,13 +79,36 @@ def _peaks(turn: np.ndarray, k: int) -> np.ndarray:
     return turn[is_pk]
 
 
-def outline_features(strokes: list[np.ndarray]) -> np.ndarray | None:
+def _corner_counts(simp) -> np.ndarray:
+    """Corners of each simplified closed ring: vertices where it turns by 20 degrees or more
+    (Douglas-Peucker never drops a point it split at, so a vertex may sit mid-side)."""
+    coords, gi = shapely.get_coordinates(simp, return_index=True)
+    ng = len(simp)
+    num = np.bincount(gi, minlength=ng)
+    first = np.concatenate([[0], np.cumsum(num)[:-1]])
+    keep = np.ones(len(coords), bool)
+    keep[first + num - 1] = False  # the closing duplicate of each ring
+    c, g = coords[keep], gi[keep]
+    n = np.maximum(num - 1, 1)
+    s2 = np.concatenate([[0], np.cumsum(n)[:-1]])
+    pos = np.arange(len(c)) - s2[g]
+    a = c - c[s2[g] + (pos - 1) % n[g]]
+    b = c[s2[g] + (pos + 1) % n[g]] - c
+    turn = np.abs(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(axis=1)))
+    return np.bincount(g[turn >= np.radians(20)], minlength=ng)
+
+
+def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -> np.ndarray | None:
     """GEO_FEATURES floats describing the top stroke as an outline (see the module docstring);
-    None when there is no stroke of 3+ points with length."""
-    top = top_stroke(strokes)
-    if top is None:
-        return None
-    p = declutter_stroke(np.asarray(top, dtype=np.float64))  # dense jittery samples: averaged
+    None when there is no stroke of 3+ points with length. `top`: that stroke already
+    decluttered and resampled (features.classifier_features(..., keep) gives it), to save time."""
+    if top is None or len(top) < 3:
+        top = top_stroke(strokes)
+        if top is None:
+            return None
+        p = declutter_stroke(np.asarray(top, dtype=np.float64))  # dense jittery samples: averaged
+    else:
+        p = np.asarray(top, dtype=np.float64)
     seg = np.sqrt(((p[1:] - p[:-1]) ** 2).sum(axis=1))
     L = float(seg.sum())
     if L <= 1e-6:
@@ -95,7 +118,9 @@ def outline_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     for _ in range(2):
         q[1:-1] = 0.25 * q[:-2] + 0.5 * q[1:-1] + 0.25 * q[2:]
     c = q - q.sum(axis=0) * (1.0 / len(q))
-    _, sv, vt = np.linalg.svd(c, full_matrices=False)
+    w3, V3 = np.linalg.eigh(c.T @ c)  # principal axes (cheaper than an SVD of the points)
+    sv = np.sqrt(np.maximum(w3[::-1], 0.0))
+    vt = V3[:, ::-1].T
     f = np.zeros(GEO_FEATURES)
     f[0] = sv[2] / max(sv[0], 1e-12)
     f[1] = abs(vt[2, 1])
@@ -156,7 +181,7 @@ def outline_features(strokes: list[np.ndarray]) -> np.ndarray | None:
     ring, turn_s = ring[rot], turn_s[rot]
     line = shapely.linestrings(np.vstack([ring, ring[:1]]))
     simp = shapely.simplify(np.full(len(_DP_TOLS), line, dtype=object), _DP_TOLS * diam, preserve_topology=False)
-    counts = shapely.get_num_coordinates(simp) - 1
+    counts = _corner_counts(simp)
     for col, k in zip(range(8, 13), (3, 4, 5, 6, 8)):
         ok = np.flatnonzero(counts <= k)
         f[col] = _DP_POS[ok[0]] if len(ok) else 1.0

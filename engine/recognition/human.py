@@ -187,9 +187,18 @@ def _quad(m: Motor, rng, size):
 
 
 def _regular(k, rng, irregular=0.15):
-    a = np.sort(rng.uniform(0, 2 * np.pi) + np.arange(k) * 2 * np.pi / k + rng.uniform(-irregular, irregular, k))
-    r = 1.0 + rng.uniform(-irregular, irregular, k)
-    return np.stack([r * np.cos(a), r * np.sin(a)], 1)
+    """A rough k-gon whose every corner stays distinct (turns by at least 30 degrees): a
+    pentagon with one flat corner is a quadrilateral."""
+    for _ in range(50):
+        a = np.sort(rng.uniform(0, 2 * np.pi) + np.arange(k) * 2 * np.pi / k + rng.uniform(-irregular, irregular, k))
+        r = 1.0 + rng.uniform(-irregular, irregular, k)
+        v = np.stack([r * np.cos(a), r * np.sin(a)], 1)
+        e = np.roll(v, -1, axis=0) - v
+        ang = np.arctan2(e[:, 1], e[:, 0])
+        turn = np.abs(np.angle(np.exp(1j * (ang - np.roll(ang, 1)))))
+        if turn.min() >= np.radians(30):
+            break
+    return v
 
 
 def _orthogonal(rng):
@@ -475,7 +484,7 @@ def _mass(kind, rng, m: Motor, info):
             if r < 0.45:
                 v, info["shape"] = _orthogonal(rng)
             elif r < 0.75:
-                k = int(rng.integers(5, 9))
+                k = int(rng.integers(5, 8))  # an octagon with rounded corners is an oval
                 v, info["shape"] = _regular(k, rng), f"{k}-gon"
             else:
                 v, info["shape"] = None, "D"
@@ -484,7 +493,7 @@ def _mass(kind, rng, m: Motor, info):
             v = v * size / np.ptp(v, axis=0).max()
             nc = len(v)
             # corners stay distinct: a many-cornered outline rounded away is an oval
-            rf = np.clip(rng.uniform(*m.round_flow) * (vpk_n / 3.0), 0, 0.3 if nc == 4 else 0.15)
+            rf = np.clip(rng.uniform(*m.round_flow) * (vpk_n / 3.0), 0, 0.3 if nc == 4 else 0.08)
             stop = rng.random(nc) < rng.uniform(*m.p_stop)
             rnd = np.where(stop, rng.uniform(*m.round_stop, nc), rf * rng.uniform(0.7, 1.3, nc))
             info["rounding"] = float(rnd.max())

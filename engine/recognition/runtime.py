@@ -252,13 +252,14 @@ class Recognizer:
         """The block type `strokes` (a list of (N, 3) arrays) means; label None if unsure.
         Raises ValueError only for input of the wrong structure (not a list of (N, 3))."""
         st = F.as_strokes(strokes)
-        f = F.classifier_features(st, self.seq)
+        keep: dict = {}
+        f = F.classifier_features(st, self.seq, keep)
         if f is None or not self.names:
             return self._empty(st)
         e = self._sess.run(None, {self._in: f[None]})[0]
-        return self._decide(self.probabilities(e)[0], st)
+        return self._decide(self.probabilities(e)[0], st, keep.get("top"))
 
-    def _second_opinion(self, p: np.ndarray, st) -> tuple[np.ndarray, np.ndarray | None]:
+    def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
         """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the
         mass types among them: a rough quadrilateral's rectangle fit outweighs a rounded
         corner, a hexagon's six corners an oval look. Other types' scores are unchanged."""
@@ -268,7 +269,7 @@ class Recognizer:
         tot = float(pm.sum())
         if tot < 0.02:  # not a mass: save the fits (they are a third of the run time)
             return p, None
-        geo = G.outline_features(st)
+        geo = G.outline_features(st, top)
         if geo is None:
             return p, None
         q = self.arbiter.probs(self.arbiter.inputs(geo, pm))
@@ -276,10 +277,10 @@ class Recognizer:
         p[self._mass_idx] = tot * q
         return p, geo
 
-    def _decide(self, p: np.ndarray, st=None) -> Prediction:
+    def _decide(self, p: np.ndarray, st=None, top=None) -> Prediction:
         geo = None
         if st is not None:
-            p, geo = self._second_opinion(p, st)
+            p, geo = self._second_opinion(p, st, top)
         pl = p.tolist()
         scores = dict(zip(self.names, pl))
         k = int(np.argmax(p[:-1]))
@@ -293,7 +294,7 @@ class Recognizer:
             if extra:
                 label = None  # a mass is one outline plus downward strokes, nothing else
         if label is None and geo is None and st:
-            geo = G.outline_features(st)  # for the hint only (rejections are rare)
+            geo = G.outline_features(st, top)  # for the hint only (rejections are rare)
         reason = _reason(label, scores, pl[-1], st, geo, self.threshold, extra)
         return Prediction(label, min(max(conf, 0.0), 1.0), scores, reason)
 
@@ -302,16 +303,17 @@ class Recognizer:
         out: list[Prediction | None] = [None] * len(samples)
         for i, s in enumerate(samples):
             st = F.as_strokes(s)
-            f = F.classifier_features(st, self.seq)
+            keep: dict = {}
+            f = F.classifier_features(st, self.seq, keep)
             if f is None:
                 out[i] = self._empty(st)
             else:
                 feats.append(f)
-                idx.append((i, st))
+                idx.append((i, st, keep.get("top")))
         if feats:
             P = self.probabilities(self.embed(feats))
-            for (i, st), p in zip(idx, P):
-                out[i] = self._decide(p, st)
+            for (i, st, top), p in zip(idx, P):
+                out[i] = self._decide(p, st, top)
         return out  # type: ignore[return-value]
 
     def segment(self, points, clean: bool = True) -> np.ndarray:

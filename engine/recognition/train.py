@@ -416,9 +416,14 @@ def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
                 t = types[name]
                 S.append(aug.augment(t.template(rng), rng, t.category, "train"))
             y.append(ci)
-    feats = [F.classifier_features(F.as_strokes(s), rec.seq) for s in S]
+    feats, tops = [], []
+    for s in S:  # exactly the run-time path (runtime.Recognizer.predict)
+        keep: dict = {}
+        feats.append(F.classifier_features(F.as_strokes(s), rec.seq, keep))
+        tops.append(keep.get("top"))
     P = rec.probabilities(rec.embed(feats))
-    X = np.stack([G.MassArbiter.inputs(G.outline_features(F.as_strokes(s)), p[idx]) for s, p in zip(S, P)])
+    X = np.stack([G.MassArbiter.inputs(G.outline_features(F.as_strokes(s), t), p[idx])
+                  for s, t, p in zip(S, tops, P)])
     return X, np.asarray(y)
 
 
