@@ -60,3 +60,10 @@ def test_outline_with_a_stroke_that_does_not_go_down_is_not_a_mass(rec):
     side = np.stack([np.linspace(0.3, 0.5, 40), np.full(40, 0.25), np.linspace(0.0, 0.05, 40)], 1)
     p = rec.predict([sq, side])
     assert p.label is None and "Generate" in p.reason
+
+
+def test_figure_eight_is_not_a_mass(rec):
+    t = np.linspace(0, 2 * np.pi, 300)
+    f8 = np.stack([0.1 * np.sin(t), np.full(300, 0.3), 0.05 * np.sin(2 * t)], 1)
+    p = rec.predict([f8])
+    assert p.label is None and "crosses itself" in p.reason

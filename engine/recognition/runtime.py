@@ -52,6 +52,7 @@ class Prediction:
 
 MASS_TYPES = ("cuboid", "cylinder", "freeform")
 OPEN_GAP = 0.3  # end-to-start distance / length above which an outline is open, not a mass
+MIN_SOLIDITY = 0.1  # signed enclosed area / convex hull area below which a loop crosses itself
 
 
 def _session(path: Path, threads: int):
@@ -289,6 +290,9 @@ class Recognizer:
         extra = None
         if label in MASS_TYPES and geo is not None and geo[2] > OPEN_GAP:
             label = None  # a mass needs a closed outline (the stroke language allows ~10% gaps)
+        elif label in MASS_TYPES and geo is not None and geo[19] < MIN_SOLIDITY:
+            # the enclosed area nearly cancels out: a loop that crosses itself (a figure 8)
+            label, extra = None, "the outline crosses itself (a figure 8?): draw one simple loop for a mass"
         elif label in MASS_TYPES and st is not None and len(st) > 1:
             extra = _not_downward(st)
             if extra:

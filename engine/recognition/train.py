@@ -114,11 +114,13 @@ def _progress(it, total, desc, enabled=True):
 
 
 def make_classifier_data(reg, seed: int, per_class: int, n_aux: int, per_aux: int, n_neg: int,
-                         level: str, progress=True, human_share: float = 0.0):
+                         level: str, progress=True, human_share: float = 0.0, mass_boost: float = 1.0):
     """Lists of (features (T, 9), class index). Classes: registry names, __none__, aux_*."""
     types = list(reg)
     names = [t.name for t in types] + [NONE_CLASS]
-    jobs = [(i, per_class) for i in range(len(types))] + [(len(types), n_neg)]
+    # the masses (closed loops told apart by corners and curvature) are the hardest types
+    jobs = [(i, int(per_class * (mass_boost if t.name in human.MASSES else 1.0))) for i, t in enumerate(types)]
+    jobs += [(len(types), n_neg)]
     fams = [aux_family(seed * 7919 + 100 + a) for a in range(n_aux)]
     names += [f"aux_{a}" for a in range(n_aux)]
     jobs += [(len(types) + 1 + a, per_aux) for a in range(n_aux)]
@@ -688,8 +690,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "or only re-evaluate")
     parser.add_argument("--arbiter-samples", type=int, default=1500,
                         help="human-model samples per mass type for the arbiter (plus half as many from templates)")
-    parser.add_argument("--human", type=float, default=0.5,
+    parser.add_argument("--human", type=float, default=0.7,
                         help="share of built-in samples drawn by the human drawing model (human.py) instead of templates")
+    parser.add_argument("--mass-boost", type=float, default=1.0,
+                        help="samples of the built-in mass types, as a multiple of --per-class")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -735,7 +739,7 @@ def run(args) -> int:
             prev = {}
     if part in ("all", "classifier"):
         X, Y, cls_names = make_classifier_data(reg, args.seed, per_class, n_aux, per_aux, n_neg, "train", progress,
-                                               human_share=args.human)
+                                               human_share=args.human, mass_boost=args.mass_boost)
         log(f"classifier data: {len(X)} samples, {len(cls_names)} classes ({time.time() - t_start:.0f} s)")
     if part in ("all", "segmenter"):
         SX, SY, _ = make_segmentation_data(args.seed, seg_n, "train", progress)
