@@ -228,6 +228,13 @@ def run_vr(args, openvr_module=None, leap_module=None) -> int:
     return _vr_loop(args, eng, vr_in, vr_in.openvr.vr)  # pragma: no cover - needs a headset
 
 
+def vr_step(eng, vr_in, t: float, poses=None) -> None:
+    """One VR tick of input: devices -> InputFrame (presses from controller buttons and panel
+    pokes included, so they are recorded) -> engine. The grip toggles the engine's own mode.
+    Split out of the loop so tests drive it with fake OpenVR and Leap modules."""
+    eng.step(vr_in.frame(t, poses=poses, mode=eng.session.mode))
+
+
 def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a headset
     import moderngl
     import numpy as np
@@ -258,6 +265,7 @@ def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a hea
         glfw.terminate()
         raise CLIError(f"VR could not start: {error_text(e)}") from None
     eng.renderer = renderer
+    vr_in.drawing_hand = eng.config.drawing_hand  # the other hand holds the panel
     if getattr(args, "record", None):
         eng.start_recording(args.record)
     t0 = time.monotonic()
@@ -270,7 +278,7 @@ def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a hea
             head_m = hmd34_to_matrix(poses[openvr.k_unTrackedDeviceIndex_Hmd].mDeviceToAbsoluteTracking)
             eye = openvr.Eye_Left
             renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)
-            eng.step(vr_in.frame(t, poses=poses))  # the render system draws the left eye
+            vr_step(eng, vr_in, t, poses)  # the render system draws the left eye
             for eye, fbo in eye_fbos.items():
                 if eye != openvr.Eye_Left:
                     renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)

@@ -26,6 +26,7 @@ import pytest
 from buildingsketch.engine.input import leap as leap_mod
 from buildingsketch.engine.input.leap import LeapSource, load_leap
 from buildingsketch.engine.input.openvr_input import OpenVRSource, error_text
+from buildingsketch.engine.input import vr_panel
 from buildingsketch.engine.input.vr import VRInput, vr_unavailable_reason
 
 
@@ -453,3 +454,93 @@ def test_start_vr_starts_both_devices_with_working_libraries():
     finally:
         vin.stop()
     assert vr.state["shutdown"] == 1 and vin.leap.connection is None
+
+
+# -- presses in VR: controller buttons and the hand-held panel, through VRInput ----------------
+def test_vr_controller_buttons_press_once_per_push():
+    devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.5))},
+            {"cls": 2, "role": 1, "matrix": mat((-0.3, 1.1, 0.0))},  # left: the non-drawing one
+            {"cls": 2, "role": 2, "matrix": mat((0.3, 1.1, 0.0))}]
+    vr = fake_openvr(devices=devs)
+    vin = VRInput(OpenVRSource(vr))
+    vin.start()
+    presses = []
+    # menu (bit 1) held for 3 frames, released, A (bit 7) for 2; then menu + A together
+    for bits in [0, 1 << 1, 1 << 1, 1 << 1, 0, 1 << 7, 1 << 7, 0, (1 << 1) | (1 << 7), 0, 0]:
+        devs[1]["pressed"] = bits
+        presses.append(vin.frame(len(presses) * 0.01 + 0.01).press)
+    # one press per push; two at once come out on consecutive frames
+    assert presses == [None, "generate", None, None, None, "undo", None, None, "generate", "undo", None]
+    devs[2]["pressed"] = 1 << 1  # menu on the drawing controller
+    assert vin.frame(1.0).press == "cancel"
+    devs[1]["pressed"] = 1 << 2  # grip: toggles the mode it is given
+    assert vin.frame(1.1, mode="move").press == "draw"
+    vin.stop()
+
+
+def _mm(p):
+    return tuple(float(c) * 1000.0 for c in p)
+
+
+def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engine, tmp_path):
+    """Through apps.vr_step (the VR loop's input tick) with fake OpenVR and Leap: pinch a square
+    with the right hand, poke Generate on the panel over the left palm, grip (left controller)
+    for Move, A for Undo; the presses are in the recording and undo hides the block."""
+    from conftest import square
+
+    from buildingsketch.engine.apps import vr_step
+    from buildingsketch.engine.recording import read_recording
+
+    leap = fake_leap()
+    devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.6))},
+            {"cls": 2, "role": 1, "matrix": mat((-0.3, 1.0, 0.0))},
+            {"cls": 2, "role": 2, "matrix": mat((0.3, 1.0, 0.0))}]
+    vr = fake_openvr(devices=devs)
+    # a Leap on a desk at the origin, so device millimetres are workspace millimetres
+    vin = VRInput(OpenVRSource(vr), LeapSource(leap, mode="desktop", device_pose=[0, 0, 0, 0, 0, 0, 1]))
+    vin.start()
+    eng = make_engine()
+    rec = tmp_path / "vr.bsrec"
+    eng.start_recording(rec)
+    left_palm = (-0.25, 1.0, 0.0)
+    clock = [0.0]
+
+    def tick(index_tip, gap=0.07, buttons=0):
+        """Both hands this frame: the right one at `index_tip`, thumb `gap` to its left."""
+        tip = np.asarray(index_tip, dtype=float)
+        thumb = tip - [gap, 0, 0]
+        right = leap_hand(leap, "right", _mm(thumb), _mm(tip), palm=_mm(tip + [-gap / 2, 0.05, 0.06]))
+        left = leap_hand(leap, "left", _mm(np.add(left_palm, (0.03, 0.05, -0.05))),
+                         _mm(np.add(left_palm, (0.0, 0.09, -0.05))), palm=_mm(left_palm))
+        vin.leap.connection.emit(leap_event(leap, [right, left]))
+        devs[1]["pressed"] = buttons
+        clock[0] += 1 / 90
+        vr_step(eng, vin, clock[0])
+
+    # 1. pinch a square (index and thumb 1 cm apart around each point), open in between
+    pts = square() + [0.005, 0, 0]  # the pinch point sits between the tips
+    for _ in range(3):
+        tick(pts[0], gap=0.07)
+    for p in pts:
+        tick(p, gap=0.01)
+    for _ in range(3):
+        tick(pts[-1], gap=0.07)
+    assert len(eng.strokes(states=("done",))) == 1 and eng.blocks() == []
+    # 2. poke Generate on the panel: in from 5 cm in front, 2 cm through, back out
+    u0, v0, u1, v1 = vr_panel.button_rects()["generate"]
+    for d in list(np.linspace(0.05, -0.02, 8)) + list(np.linspace(-0.02, 0.05, 6)):
+        tick(vin.panel.world((u0 + u1) / 2, (v0 + v1) / 2, d))
+    for _ in range(12):  # the block lands generation_latency_frames after the press
+        tick((0.3, 0.6, 0.2))
+    ((block, prim),) = eng.blocks()
+    assert prim.block_type == "toybox" and prim.top_y == pytest.approx(0.3, abs=1e-3)
+    # 3. grip on the left controller: Move mode; 4. A: undo
+    for bits in (1 << 2, 1 << 2, 0, 1 << 7, 0, 0, 0):
+        tick((0.3, 0.6, 0.2), buttons=bits)
+    assert eng.session.mode == "move"
+    assert eng.blocks() == [] and not eng.blocks(alive_only=False)[0][1].alive
+    eng.stop_recording()
+    vin.stop()
+    frames = read_recording(rec).frames
+    assert [f.press for f in frames if f.press] == ["generate", "move", "undo"]
+    assert all(f.head is not None and len(f.hands) == 2 and len(f.controllers) == 2 for f in frames)

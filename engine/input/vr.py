@@ -2,16 +2,22 @@
 
 `vr_unavailable_reason()` says in one line what is missing, or None when both a VR runtime and
 the Leap bindings are there; `buildingsketch vr` prints it and exits. `VRInput` composes the
-adapters: `frame(t, press=None)` polls OpenVR for the head pose and controllers, then places the
-newest Leap hands with that head pose.
+adapters: `frame(t, press=None, mode=...)` polls OpenVR for the head pose and controllers, places
+the newest Leap hands with that head pose, and turns controller buttons (engine/input/vr_buttons.py)
+and pokes at the hand-held panel (engine/input/vr_panel.py) into the frame's `press`, so every
+press is in the recording and a replay never re-derives them.
 """
 from __future__ import annotations
+
+from collections import deque
 
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.leap import LeapSource, load_leap
 from buildingsketch.engine.input.openvr_input import INSTALL_HINT as OPENVR_HINT
 from buildingsketch.engine.input.openvr_input import (DeviceStartError, OpenVRSource, error_text, load_openvr,
                                                       quiet_stderr)
+from buildingsketch.engine.input.vr_buttons import ButtonMapper
+from buildingsketch.engine.input.vr_panel import PanelPoker, panel_frame
 
 
 def vr_unavailable_reason(openvr_module=None, leap_module=None, need_leap: bool = True) -> str | None:
@@ -67,9 +73,16 @@ def start_vr(openvr_module=None, leap_module=None) -> "VRInput":
 class VRInput:
     """OpenVR + Leap adapters producing InputFrames. `start()`, `frame(t)` per tick, `stop()`."""
 
-    def __init__(self, openvr_source: OpenVRSource | None = None, leap_source: LeapSource | None = None):
+    def __init__(self, openvr_source: OpenVRSource | None = None, leap_source: LeapSource | None = None,
+                 drawing_hand: str = "right"):
         self.openvr = openvr_source or OpenVRSource()
         self.leap = leap_source
+        self.drawing_hand = drawing_hand  # the app sets Config.drawing_hand
+        self.buttons = ButtonMapper(drawing_hand)
+        self.poker = PanelPoker()
+        self.panel = None  # this frame's PanelFrame (None: nothing to hold it), for drawing it
+        self.mode = "draw"  # last mode pressed here; the app passes the engine's own to frame()
+        self._queue: deque[str] = deque()  # presses waiting: a frame carries one
 
     def start(self) -> None:
         """Both devices running, or DeviceStartError (one line) with neither left running."""
@@ -86,7 +99,39 @@ class VRInput:
             self.leap.stop()
         self.openvr.stop()
 
-    def frame(self, t: float, press: str | None = None, poses=None, appearance=None) -> InputFrame:
+    def frame(self, t: float, press: str | None = None, poses=None, appearance=None,
+              mode: str | None = None) -> InputFrame:
+        """`press`: one from elsewhere (goes first); `mode`: the engine's current mode, which
+        the grip toggle flips (without it, the last mode pressed here)."""
         head, controllers = self.openvr.poll(poses)
         hands = self.leap.poll(t, head) if self.leap is not None else []
-        return InputFrame(t=t, hands=hands, press=press, head=head, controllers=controllers, appearance=appearance)
+        mode = mode or self.mode
+        if press is not None:
+            self._queue.append(press)
+        self.buttons.drawing_hand = self.drawing_hand
+        self._queue.extend(self.buttons.update(controllers, mode))
+        poked = self._poke(head, hands, controllers)
+        if poked is not None:
+            self._queue.append(poked)
+        out = self._queue.popleft() if self._queue else None
+        if out in ("draw", "move"):
+            self.mode = out
+        return InputFrame(t=t, hands=hands, press=out, head=head, controllers=controllers, appearance=appearance)
+
+    def _poke(self, head, hands, controllers) -> str | None:
+        """The panel by the other hand's palm (else the other controller), poked by the drawing
+        hand's index tip (else the drawing controller)."""
+        other = "left" if self.drawing_hand == "right" else "right"
+
+        def hand(side):
+            return next((h for h in hands if h.side == side and h.tracked), None)
+
+        def ctrl(side):
+            return next((c["pose"][:3] for c in controllers if c.get("side") == side and c.get("pose")), None)
+
+        holder = hand(other)
+        anchor = holder.palm if holder is not None and holder.palm is not None else ctrl(other)
+        pointer = hand(self.drawing_hand)
+        tip = pointer.index_tip if pointer is not None and pointer.index_tip is not None else ctrl(self.drawing_hand)
+        self.panel = None if anchor is None else panel_frame(anchor, None if head is None else head[:3])
+        return self.poker.update(self.panel, tip)

@@ -1,0 +1,125 @@
+"""The VR control panel's pokes and the controller-button mapping (pure, no devices)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from buildingsketch.engine.input.vr_buttons import ButtonMapper
+from buildingsketch.engine.input.vr_panel import (ABOVE_PALM, RELEASE, PanelPoker, button_at, button_rects,
+                                                  panel_frame)
+
+PALM = (0.2, 1.0, -0.3)
+HEAD = (0.2, 1.6, 0.3)  # straight in front of the panel (+z), so panel u = x, v = y, d = z
+
+
+def centre(name):
+    u0, v0, u1, v1 = button_rects()[name]
+    return (u0 + u1) / 2, (v0 + v1) / 2
+
+
+def path(u, v, ds, frame=None):
+    f = frame or panel_frame(PALM, HEAD)
+    return [f.world(u, v, d) for d in ds]
+
+
+def run(points, frame=None):
+    f = frame or panel_frame(PALM, HEAD)
+    poker = PanelPoker()
+    return [p for p in (poker.update(f, x) for x in points) if p is not None]
+
+
+def test_panel_faces_the_head_above_the_palm():
+    f = panel_frame(PALM, HEAD)
+    assert f.center == pytest.approx(np.add(PALM, (0, ABOVE_PALM, 0)))
+    assert f.normal == pytest.approx((0, 0, 1)) and f.right == pytest.approx((1, 0, 0))
+    # head to the panel's right: the panel turns to face it, staying upright
+    g = panel_frame(PALM, (1.2, 1.6, -0.3))
+    assert g.normal == pytest.approx((1, 0, 0)) and g.up == pytest.approx((0, 1, 0))
+    assert g.local(g.world(0.01, 0.02, 0.03)) == pytest.approx((0.01, 0.02, 0.03))
+
+
+def test_buttons_are_a_few_cm_and_do_not_overlap():
+    rects = button_rects()
+    assert set(rects) == {"draw", "generate", "move", "cancel", "undo", "redo"}
+    for name, (u0, v0, u1, v1) in rects.items():
+        assert 0.02 <= u1 - u0 <= 0.06 and 0.02 <= v1 - v0 <= 0.06
+        assert button_at(*centre(name)) == name
+    assert button_at(0.5, 0.0) is None
+
+
+def test_a_poke_through_a_button_presses_it_once():
+    u, v = centre("generate")
+    assert run(path(u, v, np.linspace(0.05, -0.03, 12))) == ["generate"]
+    u, v = centre("redo")
+    assert run(path(u, v, np.linspace(0.05, -0.03, 12))) == ["redo"]
+
+
+def test_a_held_or_jittering_finger_does_not_repeat():
+    u, v = centre("undo")
+    ds = list(np.linspace(0.05, -0.01, 8)) + [-0.01] * 30 + [0.004, -0.004, 0.006, -0.002]  # inside RELEASE
+    assert run(path(u, v, ds)) == ["undo"]
+    # back out past RELEASE and in again: a second press
+    ds2 = ds + [RELEASE + 0.01, -0.01]
+    assert run(path(u, v, ds2)) == ["undo", "undo"]
+
+
+def test_grazing_outside_or_coming_from_behind_presses_nothing():
+    assert run(path(0.2, 0.0, np.linspace(0.05, -0.03, 12))) == []  # beside the panel
+    u, v = centre("move")
+    assert run(path(u, v, np.linspace(-0.05, 0.05, 12))) == []  # from behind, out to the front
+    assert run(path(u, v, np.linspace(0.05, 0.001, 12))) == []  # stops short of the plane
+    # sliding across the face in front of it, never through
+    f = panel_frame(PALM, HEAD)
+    assert run([f.world(x, 0.0, 0.005) for x in np.linspace(-0.1, 0.1, 20)], f) == []
+
+
+def test_the_crossing_point_picks_the_button():
+    # a slanted poke that starts over generate and crosses the plane 3/4 of the way to move's centre
+    gu, v = centre("generate")
+    mu, _ = centre("move")
+    f = panel_frame(PALM, HEAD)
+    pts = [f.world(gu + (mu - gu) * k, v, 0.03 - 0.04 * k) for k in np.linspace(0, 1, 9)]
+    assert run(pts, f) == ["move"]
+
+
+def test_lost_tracking_starts_a_new_approach():
+    u, v = centre("draw")
+    f = panel_frame(PALM, HEAD)
+    poker = PanelPoker()
+    assert poker.update(f, f.world(u, v, 0.02)) is None
+    assert poker.update(None, None) is None  # hands lost for a frame
+    assert poker.update(f, f.world(u, v, -0.01)) is None  # no front sample since: no poke
+    assert poker.update(f, (float("nan"),) * 3) is None
+
+
+def ctrl(side, *buttons):
+    return {"side": side, "pose": None, "trigger": 0.0, "buttons": list(buttons)}
+
+
+def test_buttons_press_on_the_rising_edge_only():
+    m = ButtonMapper("right")
+    frames = [[ctrl("left")], [ctrl("left", "menu")], [ctrl("left", "menu")], [ctrl("left")], [ctrl("left", "menu")]]
+    assert [m.update(f) for f in frames] == [[], ["generate"], [], [], ["generate"]]
+
+
+def test_button_mapping_by_controller():
+    m = ButtonMapper("right")
+    got = []
+    for b in ("a", "touchpad", "menu"):
+        got += m.update([ctrl("left", b)])
+        got += m.update([ctrl("left")])
+    assert got == ["undo", "redo", "generate"]
+    assert m.update([ctrl("right", "menu")]) == ["cancel"]  # B/menu on the drawing controller
+    assert m.update([ctrl("right", "menu", "grip", "trigger")]) == []  # drawing grip/trigger: no press
+    # left-handed: the roles swap
+    m2 = ButtonMapper("left")
+    assert m2.update([ctrl("right", "a"), ctrl("left", "menu")]) == ["undo", "cancel"]
+
+
+def test_grip_toggles_between_draw_and_move():
+    m = ButtonMapper("right")
+    assert m.update([ctrl("left", "grip")], mode="draw") == ["move"]
+    assert m.update([ctrl("left")], mode="move") == []
+    assert m.update([ctrl("left", "grip")], mode="move") == ["draw"]
+    # several at once: all of them, in the table's order
+    assert m.update([ctrl("left", "a", "menu")]) == ["generate", "undo"]
