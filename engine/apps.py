@@ -231,8 +231,14 @@ def run_vr(args, openvr_module=None, leap_module=None) -> int:
 def vr_step(eng, vr_in, t: float, poses=None) -> None:
     """One VR tick of input: devices -> InputFrame (presses from controller buttons and panel
     pokes included, so they are recorded) -> engine. The grip toggles the engine's own mode.
-    Split out of the loop so tests drive it with fake OpenVR and Leap modules."""
-    eng.step(vr_in.frame(t, poses=poses, mode=eng.session.mode))
+    Split out of the loop so tests drive it with fake OpenVR and Leap modules. With a renderer,
+    the eyes show the panel where it was poked this frame and the hands (display only)."""
+    from buildingsketch.engine.render_guides import Guides
+
+    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode)
+    if eng.renderer is not None:
+        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands))
+    eng.step(frame)
 
 
 def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a headset

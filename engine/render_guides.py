@@ -21,6 +21,10 @@ MOVE_HANDLE_RGBA = (0.98, 0.80, 0.10, 1.0)
 ROTATE_HANDLE_RGBA = (0.15, 0.80, 0.35, 1.0)
 GRABBED_RGBA = (1.0, 1.0, 1.0, 1.0)
 SELECTED_RGBA = (0.98, 0.80, 0.10, 1.0)  # the selected block's top outline
+PANEL_RGBA = (0.16, 0.18, 0.24, 1.0)  # VR panel backing, dark so the buttons stand out
+BUTTON_RGBA = (0.86, 0.88, 0.92, 1.0)
+LABEL_RGBA = (0.05, 0.07, 0.12, 1.0)
+HAND_RGBA = (0.95, 0.62, 0.42, 1.0)  # VR fingertips and palms
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
 
@@ -36,6 +40,8 @@ class Guides:
     pen_down: bool = False
     plane_half: float = 0.25  # half size of the drawn plane square, metres
     selected: int | None = None  # the selected block (Move mode): outlined on its top
+    panel: object | None = None  # VR: an engine.input.vr_panel.PanelFrame (buttons drawn on it)
+    hands: list = field(default_factory=list)  # VR: the frame's Hands (tips and palm marked)
     extra: dict = field(default_factory=dict)
 
 
@@ -210,6 +216,67 @@ def handle_rows(engine) -> np.ndarray:
     return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
 
 
+# A 3x5 pixel font for the panel labels (rows top to bottom; only the letters the labels use):
+# no text renderer exists, and a label must still read at arm's length.
+_FONT = {"A": ("010", "101", "111", "101", "101"), "C": ("011", "100", "100", "100", "011"),
+         "D": ("110", "101", "101", "101", "110"), "E": ("111", "100", "110", "100", "111"),
+         "G": ("011", "100", "101", "101", "011"), "L": ("100", "100", "100", "100", "111"),
+         "M": ("101", "111", "111", "101", "101"), "N": ("101", "111", "111", "111", "101"),
+         "O": ("010", "101", "101", "101", "010"), "R": ("110", "101", "110", "101", "101"),
+         "T": ("111", "010", "010", "010", "010"), "U": ("101", "101", "101", "101", "111"),
+         "V": ("101", "101", "101", "101", "010"), "W": ("101", "101", "111", "111", "101")}
+
+
+def _quad(panel, u0, v0, u1, v1, d) -> np.ndarray:
+    c = [panel.world(u, v, d) for u, v in ((u0, v0), (u1, v0), (u1, v1), (u0, v1))]
+    return np.array([c[0], c[1], c[2], c[0], c[2], c[3]], dtype=np.float32)
+
+
+def _label(panel, text: str, u: float, v: float, width: float, d: float) -> np.ndarray:
+    """Pixel-font quads for `text` centred on (u, v), fitted into `width`."""
+    text = text.upper()
+    px = min(width / max(4 * len(text) - 1, 1), 0.0016)
+    u0, v1 = u - px * (4 * len(text) - 1) / 2, v + px * 2.5
+    quads = []
+    for k, ch in enumerate(text):
+        for r, row in enumerate(_FONT.get(ch, ("000",) * 5)):
+            for c, bit in enumerate(row):
+                if bit == "1":
+                    x = u0 + (4 * k + c) * px
+                    y = v1 - (r + 1) * px
+                    quads.append(_quad(panel, x, y, x + px, y + px, d))
+    return np.concatenate(quads) if quads else np.zeros((0, 3), dtype=np.float32)
+
+
+def panel_rows(panel) -> np.ndarray:
+    """The VR panel: a dark backing, a light quad per button, its label on top (each a
+    millimetre in front of the last, so depth testing keeps them in order)."""
+    if panel is None:
+        return np.zeros((0, 7), dtype=np.float32)
+    from buildingsketch.engine.input.vr_panel import button_rects
+
+    rects = button_rects()
+    lo = np.min([r[:2] for r in rects.values()], axis=0) - 0.006
+    hi = np.max([r[2:] for r in rects.values()], axis=0) + 0.006
+    out = [_rows(_quad(panel, lo[0], lo[1], hi[0], hi[1], -0.002), PANEL_RGBA)]
+    for name, (u0, v0, u1, v1) in rects.items():
+        out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), BUTTON_RGBA))
+        out.append(_rows(_label(panel, name, (u0 + u1) / 2, (v0 + v1) / 2, (u1 - u0) * 0.85, 0.001), LABEL_RGBA))
+    return np.concatenate(out, axis=0)
+
+
+def hand_rows(hands) -> np.ndarray:
+    """VR hands: markers at the index and thumb tips and a larger one at the palm."""
+    out = []
+    for h in hands or []:
+        if not getattr(h, "tracked", False):
+            continue
+        for p, size in ((h.index_tip, 0.006), (h.thumb_tip, 0.006), (h.palm, 0.012)):
+            if p is not None and np.isfinite(np.asarray(p, dtype=np.float64)).all():
+                out.append(_rows(marker(p, size), HAND_RGBA))
+    return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
+
+
 def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
     """(translucent rows: plane or surface fill, opaque rows: plane edge and cursor)."""
     empty = np.zeros((0, 7), dtype=np.float32)
@@ -229,5 +296,9 @@ def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
         solid.append(_rows(e, PLANE_EDGE_RGBA))
     if g.cursor is not None:
         solid.append(_rows(marker(g.cursor, 0.006 if g.pen_down else 0.009), CURSOR_RGBA))
+    if g.panel is not None:
+        solid.append(panel_rows(g.panel))
+    if g.hands:
+        solid.append(hand_rows(g.hands))
     cat = lambda xs: np.concatenate(xs, axis=0) if xs else empty  # noqa: E731
     return cat(fill), cat(solid)

@@ -123,3 +123,58 @@ def test_grip_toggles_between_draw_and_move():
     assert m.update([ctrl("left", "grip")], mode="move") == ["draw"]
     # several at once: all of them, in the table's order
     assert m.update([ctrl("left", "a", "menu")]) == ["generate", "undo"]
+
+
+def _offscreen():
+    from buildingsketch.engine import offscreen
+
+    ok, why = offscreen.egl_available()
+    if not ok:
+        pytest.skip(f"no headless GL: {why}")
+    return offscreen
+
+
+def _mask(img, rgba, tol=12):
+    a = np.asarray(img.convert("RGB")).astype(int)
+    return np.abs(a - np.round(np.array(rgba[:3]) * 255)).max(axis=2) < tol
+
+
+def test_eye_render_shows_the_panel_its_labels_and_the_hands():
+    from buildingsketch.engine.input.frames import Hand
+    from buildingsketch.engine.input.projection import Camera
+    from buildingsketch.engine.render_guides import BUTTON_RGBA, HAND_RGBA, LABEL_RGBA, PANEL_RGBA, Guides
+
+    offscreen = _offscreen()
+    f = panel_frame(PALM, HEAD)
+    size = (640, 400)
+    r = offscreen.Renderer(size, samples=0)
+    r.camera = Camera.looking_at(HEAD, f.center, width=size[0], height=size[1], fovy=20.0)
+    r.default_view = "camera"
+    try:
+        r.draw(None)
+        plain = r.read_image()
+        tip = tuple(f.world(0.09, 0.0, 0.03))  # beside the panel, in front of it
+        r.guides = Guides(panel=f, hands=[Hand(side="right", thumb_tip=tip, index_tip=tip, palm=None)])
+        r.draw(None)
+        img = r.read_image()
+
+        def px(u, v):
+            x, y = r.camera.to_pixel(f.world(u, v, 0.0))
+            return int(round(y)), int(round(x))
+
+        rects = button_rects()
+        for name, (u0, v0, u1, v1) in rects.items():
+            y, x = px((u0 + u1) / 2, v0 + 0.004)  # below the label
+            assert _mask(img, BUTTON_RGBA)[y, x], name
+            assert not _mask(plain, BUTTON_RGBA)[y, x]
+            ya, xa = px(u0 + 0.003, v1 - 0.003)
+            yb, xb = px(u1 - 0.003, v0 + 0.003)
+            assert _mask(img, LABEL_RGBA)[ya:yb, xa:xb].sum() > 10, name  # the label's letters
+        u0 = min(rc[0] for rc in rects.values())
+        y, x = px(u0 - 0.003, 0.0)  # the backing's margin left of the grid
+        assert _mask(img, PANEL_RGBA)[y, x] and not _mask(plain, PANEL_RGBA)[y, x]
+        x, y = r.camera.to_pixel(tip)
+        assert _mask(img, HAND_RGBA)[int(y) - 2:int(y) + 3, int(x) - 2:int(x) + 3].any()
+        assert not _mask(plain, HAND_RGBA).any()
+    finally:
+        r.release()
