@@ -478,6 +478,33 @@ def test_vr_controller_buttons_press_once_per_push():
     vin.stop()
 
 
+def test_vr_panel_poke_by_the_open_hand_only():
+    """A poke with the right index tip through the panel over the left palm presses; the same
+    path while pinching (drawing) does not."""
+    from buildingsketch.engine.input.frames import Hand
+
+    devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.6))}]
+    vin = VRInput(OpenVRSource(fake_openvr(devices=devs)))
+    vin.start()
+    left = Hand(side="left", thumb_tip=(-0.2, 1.05, -0.05), index_tip=(-0.25, 1.09, -0.05), palm=(-0.25, 1.0, 0.0))
+    vin.leap = NS(poll=lambda t, head: hands, start=lambda: None, stop=lambda: None)
+    u0, v0, u1, v1 = vr_panel.button_rects()["undo"]
+    hands = [left]
+    vin.frame(0.01)  # places the panel; the left hand holds it still from here on
+    panel = vin.panel
+    got, t = {}, 0.01
+    for gap in (0.07, 0.01):
+        presses = []
+        for d in list(np.linspace(0.05, -0.02, 8)) + list(np.linspace(-0.02, 0.05, 6)):
+            tip = panel.world((u0 + u1) / 2, (v0 + v1) / 2, d)
+            hands = [left, Hand(side="right", index_tip=tuple(tip), thumb_tip=tuple(tip - [gap, 0, 0]))]
+            t += 0.01
+            presses.append(vin.frame(t).press)
+        got[gap] = [p for p in presses if p]
+    assert got == {0.07: ["undo"], 0.01: []}
+    vin.stop()
+
+
 def _mm(p):
     return tuple(float(c) * 1000.0 for c in p)
 
@@ -544,3 +571,7 @@ def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engin
     frames = read_recording(rec).frames
     assert [f.press for f in frames if f.press] == ["generate", "move", "undo"]
     assert all(f.head is not None and len(f.hands) == 2 and len(f.controllers) == 2 for f in frames)
+    # a replay takes the presses from the frames: same result, without any device
+    again = make_engine()
+    again.run(frames)
+    assert again.digest() == eng.digest() and again.session.mode == "move" and again.blocks() == []

@@ -9,6 +9,7 @@ press is in the recording and a replay never re-derives them.
 """
 from __future__ import annotations
 
+import math
 from collections import deque
 
 from buildingsketch.engine.input.frames import InputFrame
@@ -18,6 +19,10 @@ from buildingsketch.engine.input.openvr_input import (DeviceStartError, OpenVRSo
                                                       quiet_stderr)
 from buildingsketch.engine.input.vr_buttons import ButtonMapper
 from buildingsketch.engine.input.vr_panel import PanelPoker, panel_frame
+
+# a pointer this close to a pinch (the pinch detector's release gap), or with the trigger this far
+# in (its trigger release), is drawing and does not poke the panel
+DRAWING_GAP, DRAWING_TRIGGER = 0.04, 0.4
 
 
 def vr_unavailable_reason(openvr_module=None, leap_module=None, need_leap: bool = True) -> str | None:
@@ -132,6 +137,14 @@ class VRInput:
         holder = hand(other)
         anchor = holder.palm if holder is not None and holder.palm is not None else ctrl(other)
         pointer = hand(self.drawing_hand)
-        tip = pointer.index_tip if pointer is not None and pointer.index_tip is not None else ctrl(self.drawing_hand)
+        if pointer is not None and pointer.index_tip is not None:
+            tip = pointer.index_tip
+            if pointer.thumb_tip is not None and math.dist(pointer.thumb_tip, pointer.index_tip) < DRAWING_GAP:
+                tip = None  # pinching: a stroke drawn through the panel presses nothing
+        else:
+            tip = ctrl(self.drawing_hand)
+            if any(c.get("side") == self.drawing_hand and c.get("trigger", 0.0) >= DRAWING_TRIGGER
+                   for c in controllers):
+                tip = None  # trigger held: drawing with the controller
         self.panel = None if anchor is None else panel_frame(anchor, None if head is None else head[:3])
         return self.poker.update(self.panel, tip)
