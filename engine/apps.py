@@ -237,7 +237,7 @@ def vr_step(eng, vr_in, t: float, poses=None) -> None:
 
     frame = vr_in.frame(t, poses=poses, mode=eng.session.mode)
     if eng.renderer is not None:
-        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands))
+        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands), panel_hover=vr_in.panel_hover)
     eng.step(frame)
 
 

@@ -24,6 +24,7 @@ SELECTED_RGBA = (0.98, 0.80, 0.10, 1.0)  # the selected block's top outline
 PANEL_RGBA = (0.16, 0.18, 0.24, 1.0)  # VR panel backing, dark so the buttons stand out
 BUTTON_RGBA = (0.86, 0.88, 0.92, 1.0)
 LABEL_RGBA = (0.05, 0.07, 0.12, 1.0)
+HOVER_RGBA = (0.98, 0.80, 0.10, 1.0)  # the button under a fingertip about to poke it
 HAND_RGBA = (0.95, 0.62, 0.42, 1.0)  # VR fingertips and palms
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
@@ -42,6 +43,7 @@ class Guides:
     selected: int | None = None  # the selected block (Move mode): outlined on its top
     panel: object | None = None  # VR: an engine.input.vr_panel.PanelFrame (buttons drawn on it)
     hands: list = field(default_factory=list)  # VR: the frame's Hands (tips and palm marked)
+    panel_hover: str | None = None  # VR: the button a fingertip is about to poke (highlighted)
     extra: dict = field(default_factory=dict)
 
 
@@ -248,7 +250,7 @@ def _label(panel, text: str, u: float, v: float, width: float, d: float) -> np.n
     return np.concatenate(quads) if quads else np.zeros((0, 3), dtype=np.float32)
 
 
-def panel_rows(panel) -> np.ndarray:
+def panel_rows(panel, hover: str | None = None) -> np.ndarray:
     """The VR panel: a dark backing, a light quad per button, its label on top (each a
     millimetre in front of the last, so depth testing keeps them in order)."""
     if panel is None:
@@ -260,7 +262,7 @@ def panel_rows(panel) -> np.ndarray:
     hi = np.max([r[2:] for r in rects.values()], axis=0) + 0.006
     out = [_rows(_quad(panel, lo[0], lo[1], hi[0], hi[1], -0.002), PANEL_RGBA)]
     for name, (u0, v0, u1, v1) in rects.items():
-        out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), BUTTON_RGBA))
+        out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), HOVER_RGBA if name == hover else BUTTON_RGBA))
         out.append(_rows(_label(panel, name, (u0 + u1) / 2, (v0 + v1) / 2, (u1 - u0) * 0.85, 0.001), LABEL_RGBA))
     return np.concatenate(out, axis=0)
 
@@ -297,7 +299,7 @@ def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
     if g.cursor is not None:
         solid.append(_rows(marker(g.cursor, 0.006 if g.pen_down else 0.009), CURSOR_RGBA))
     if g.panel is not None:
-        solid.append(panel_rows(g.panel))
+        solid.append(panel_rows(g.panel, g.panel_hover))
     if g.hands:
         solid.append(hand_rows(g.hands))
     cat = lambda xs: np.concatenate(xs, axis=0) if xs else empty  # noqa: E731

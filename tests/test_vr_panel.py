@@ -82,6 +82,19 @@ def test_the_crossing_point_picks_the_button():
     assert run(pts, f) == ["move"]
 
 
+def test_hover_names_the_button_a_fingertip_is_about_to_poke():
+    u, v = centre("redo")
+    f = panel_frame(PALM, HEAD)
+    poker = PanelPoker()
+    seen = []
+    for d in (0.10, 0.02, 0.005, -0.01):
+        poker.update(f, f.world(u, v, d))
+        seen.append(poker.hover)
+    assert seen == [None, "redo", "redo", None]  # too far, close, closer, through
+    poker.update(f, f.world(0.3, 0.0, 0.01))
+    assert poker.hover is None  # close to the plane but beside the buttons
+
+
 def test_lost_tracking_starts_a_new_approach():
     u, v = centre("draw")
     f = panel_frame(PALM, HEAD)
@@ -142,7 +155,8 @@ def _mask(img, rgba, tol=12):
 def test_eye_render_shows_the_panel_its_labels_and_the_hands():
     from buildingsketch.engine.input.frames import Hand
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.render_guides import BUTTON_RGBA, HAND_RGBA, LABEL_RGBA, PANEL_RGBA, Guides
+    from buildingsketch.engine.render_guides import (BUTTON_RGBA, HAND_RGBA, HOVER_RGBA, LABEL_RGBA, PANEL_RGBA,
+                                                     Guides)
 
     offscreen = _offscreen()
     f = panel_frame(PALM, HEAD)
@@ -173,6 +187,13 @@ def test_eye_render_shows_the_panel_its_labels_and_the_hands():
         u0 = min(rc[0] for rc in rects.values())
         y, x = px(u0 - 0.003, 0.0)  # the backing's margin left of the grid
         assert _mask(img, PANEL_RGBA)[y, x] and not _mask(plain, PANEL_RGBA)[y, x]
+        # the hovered button turns the highlight colour, the others stay as they were
+        r.guides = Guides(panel=f, panel_hover="move")
+        r.draw(None)
+        hov = r.read_image()
+        for name, (u0b, v0b, u1b, v1b) in rects.items():
+            y, x = px((u0b + u1b) / 2, v0b + 0.004)
+            assert _mask(hov, HOVER_RGBA)[y, x] == (name == "move"), name
         x, y = r.camera.to_pixel(tip)
         assert _mask(img, HAND_RGBA)[int(y) - 2:int(y) + 3, int(x) - 2:int(x) + 3].any()
         assert not _mask(plain, HAND_RGBA).any()

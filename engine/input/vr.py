@@ -86,6 +86,7 @@ class VRInput:
         self.buttons = ButtonMapper(drawing_hand)
         self.poker = PanelPoker()
         self.panel = None  # this frame's PanelFrame (None: nothing to hold it), for drawing it
+        self.panel_hover = None  # the button a fingertip is about to poke, for drawing it
         self.mode = "draw"  # last mode pressed here; the app passes the engine's own to frame()
         self._queue: deque[str] = deque()  # presses waiting: a frame carries one
 
@@ -147,4 +148,6 @@ class VRInput:
                    for c in controllers):
                 tip = None  # trigger held: drawing with the controller
         self.panel = None if anchor is None else panel_frame(anchor, None if head is None else head[:3])
-        return self.poker.update(self.panel, tip)
+        poked = self.poker.update(self.panel, tip)
+        self.panel_hover = self.poker.hover
+        return poked

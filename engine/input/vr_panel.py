@@ -26,6 +26,7 @@ BUTTON_W, BUTTON_H, GAP = 0.04, 0.03, 0.006  # metres
 ABOVE_PALM = 0.10  # panel centre above the palm: clear of the fingers that hold it up
 RELEASE = 0.015  # back this far in front before the next poke can press
 MAX_JUMP = 0.10  # a fingertip moving further in one frame is a tracking jump, not a poke
+HOVER = 0.03  # a fingertip this close in front highlights the button it would press
 
 
 @dataclass
@@ -81,13 +82,16 @@ class PanelPoker:
     def __init__(self):
         self._prev: np.ndarray | None = None  # last fingertip in panel coordinates
         self._armed = True
+        self.hover: str | None = None  # the button under a fingertip about to poke (display only)
 
     def update(self, frame: PanelFrame | None, fingertip) -> str | None:
         if frame is None or fingertip is None or not np.isfinite(np.asarray(fingertip, dtype=np.float64)).all():
             self._prev = None  # lost: the next sighting starts a new approach
+            self.hover = None
             return None
         cur = frame.local(fingertip)
         prev, self._prev = self._prev, cur
+        self.hover = button_at(cur[0], cur[1]) if 0.0 < cur[2] <= HOVER else None
         if cur[2] > RELEASE:
             self._armed = True
         if prev is None or not self._armed or not (prev[2] > 0.0 >= cur[2]):
