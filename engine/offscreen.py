@@ -25,7 +25,7 @@ import numpy as np
 
 from buildingsketch.engine.input.projection import look_at, orthographic, perspective
 
-from buildingsketch.engine.mesh import MATERIALS, Mesh
+from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.palette import BACKGROUND_RGB, GRID_RGB, GROUND_RGB, palette, wall_kind  # noqa: F401
 
 DEFAULT_SIZE = (1280, 800)

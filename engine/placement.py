@@ -1,9 +1,12 @@
 """Where a block is: its generated geometry moved by its Transform (pure functions)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from buildingsketch.components import Primitive, Transform
+from buildingsketch.engine.geometry import snapping
 from buildingsketch.engine.mesh import Mesh
 
 
@@ -54,3 +57,44 @@ def moved_pose(p: Primitive, tr: Transform, shift, dyaw: float = 0.0, center=Non
     d = np.asarray(shift, dtype=np.float64)
     new = (float(there[0] - pv[0] + d[0]), float(t[1] + d[1]), float(there[1] - pv[1] + d[2]))
     return new, float(tr.yaw + dyaw)
+
+
+def group_poses(blocks: dict, shift, dyaw: float, center) -> dict:
+    """Poses of a rigid group (a block and what rests on it), each block given as
+    `id: (Primitive, (translation, yaw) to move from)`: turned by `dyaw` about `center`, shifted,
+    then lifted as a whole so that no base goes below the ground (the ground is a floor)."""
+    poses = {e: moved_pose(p, Transform(*pose), shift, dyaw, center) for e, (p, pose) in blocks.items()}
+    low = min(p.base_y + poses[e][0][1] for e, (p, _pose) in blocks.items())
+    if low < 0:
+        poses = {e: ((t[0], t[1] - low, t[2]), y) for e, (t, y) in poses.items()}
+    return poses
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A block's placed outline and levels, with its shapely polygon and its box
+    (min x, y, z, max x, y, z) for quick contact queries."""
+
+    footprint: np.ndarray
+    base: float
+    top: float
+    polygon: object
+    box: np.ndarray
+
+
+class PlacedCache:
+    """`Placed` per block, recomputed only when its pose or generated geometry changes (the
+    snapping and hierarchy systems ask for every block around a change, every time)."""
+
+    def __init__(self):
+        self._hit: dict[int, tuple[tuple, Placed]] = {}
+
+    def get(self, e: int, p: Primitive, tr: Transform) -> Placed:
+        key = (tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y)
+        hit = self._hit.get(e)
+        if hit is None or hit[0] != key:
+            fp = placed_footprint(p, tr)
+            b, t = placed_levels(p, tr)
+            box = np.array([fp[:, 0].min(), b, fp[:, 1].min(), fp[:, 0].max(), t, fp[:, 1].max()])
+            hit = self._hit[e] = (key, Placed(fp, b, t, snapping.polygon(fp), box))
+        return hit[1]

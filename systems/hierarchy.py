@@ -16,7 +16,7 @@ import numpy as np
 
 from buildingsketch.components import Hierarchy, Primitive, Transform
 from buildingsketch.engine.geometry import snapping as sn
-from buildingsketch.engine.placement import placed_footprint, placed_levels
+from buildingsketch.engine.placement import Placed, PlacedCache
 from buildingsketch.systems import System
 
 
@@ -25,8 +25,8 @@ class HierarchySystem(System):
 
     def __init__(self, engine):
         super().__init__(engine)
-        # alive block -> (pose key, placed footprint, base, top, polygon, box (min x, z, max x, z))
-        self._geo: dict[int, tuple] = {}
+        self._placed = PlacedCache()
+        self._geo: dict[int, Placed] = {}  # alive blocks
         self._ids: list[int] = []
         self._boxes = np.zeros((0, 6))  # min x, y, z, max x, y, z of self._ids
         self._stale = True
@@ -41,7 +41,7 @@ class HierarchySystem(System):
             self._refresh(e)
         if self._stale:
             self._ids = list(self._geo)
-            self._boxes = np.array([self._geo[e][5] for e in self._ids]).reshape(-1, 6)
+            self._boxes = np.array([self._geo[e].box for e in self._ids]).reshape(-1, 6)
             self._stale = False
         tol = float(self.engine.config.snap("contact"))
         todo: dict[int, None] = {}
@@ -50,7 +50,7 @@ class HierarchySystem(System):
             for c in esper.component_for_entity(e, Hierarchy).children:
                 todo[c] = None
             if e in self._geo and len(self._ids):
-                box = self._geo[e][5]
+                box = self._geo[e].box
                 touch = ((box[:3] <= self._boxes[:, 3:] + tol) & (self._boxes[:, :3] <= box[3:] + tol)).all(axis=1)
                 for i in np.nonzero(touch)[0]:
                     todo[self._ids[i]] = None
@@ -67,16 +67,10 @@ class HierarchySystem(System):
             if self._geo.pop(e, None) is not None:
                 self._stale = True
             return
-        tr = esper.component_for_entity(e, Transform)
-        key = (tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y)
-        hit = self._geo.get(e)
-        if hit is not None and hit[0] == key:
-            return
-        fp = placed_footprint(p, tr)
-        b, t = placed_levels(p, tr)
-        box = np.array([fp[:, 0].min(), b, fp[:, 1].min(), fp[:, 0].max(), t, fp[:, 1].max()])
-        self._geo[e] = (key, fp, b, t, sn.polygon(fp), box)
-        self._stale = True
+        shape = self._placed.get(e, p, esper.component_for_entity(e, Transform))
+        if self._geo.get(e) is not shape:
+            self._geo[e] = shape
+            self._stale = True
 
     def _ancestors(self, e: int) -> set[int]:
         out = set()
@@ -91,7 +85,7 @@ class HierarchySystem(System):
         parent, support = None, "none"
         g = self._geo.get(e)
         if g is not None:
-            _key, fp, base, top, poly, box = g
+            fp, base, top, box = g.footprint, g.base, g.top, g.box
             support = "ground" if abs(base) <= tol else "none"
             cands = []
             if len(self._ids):
@@ -99,11 +93,11 @@ class HierarchySystem(System):
                 cands = [self._ids[i] for i in np.nonzero(near)[0] if self._ids[i] != e]
             resting, beside = [], []
             if cands:
-                polys = [self._geo[c][4] for c in cands]
+                polys = [self._geo[c].polygon for c in cands]
                 areas = sn.overlap_areas(fp, polys)
                 dists = sn.distances(fp, polys)
                 for c, a, d in zip(cands, areas, dists):
-                    cb, ct = self._geo[c][2], self._geo[c][3]
+                    cb, ct = self._geo[c].base, self._geo[c].top
                     if abs(base - ct) <= tol and a > sn.MIN_OVERLAP:
                         resting.append((-ct, c))  # the highest top it rests on, then the oldest
                     elif d <= tol and base < ct and cb < top:
@@ -125,17 +119,13 @@ class HierarchySystem(System):
                 oh = esper.component_for_entity(old, Hierarchy)
                 if e in oh.children:
                     oh.children.remove(e)
+        # (a hidden block, deleted or undone, has no parent now: it leaves its old parent's
+        # children and keeps its own)
         if parent is not None:
             ph = esper.component_for_entity(parent, Hierarchy)
             if e not in ph.children:
                 ph.children.append(e)
                 ph.children.sort()
-        if g is None:  # hidden (deleted or undone): out of its parent's children, keeps its own
-            h.parent = None
-            if old is not None:
-                oh = esper.component_for_entity(old, Hierarchy)
-                if e in oh.children:
-                    oh.children.remove(e)
 
     def _renew_trees(self, e: int, seen: set[int]) -> None:
         if e in seen:

@@ -15,9 +15,9 @@ import esper
 import numpy as np
 
 from buildingsketch.components import Primitive, Transform
-from buildingsketch.engine.commands import MoveBlocks, subtree
+from buildingsketch.engine.commands import MoveBlocks
 from buildingsketch.engine.geometry import snapping as sn
-from buildingsketch.engine.placement import moved_pose, pivot, placed_footprint, placed_levels
+from buildingsketch.engine.placement import PlacedCache, group_poses, moved_pose, pivot, placed_footprint, placed_levels
 from buildingsketch.systems import System
 
 
@@ -26,7 +26,8 @@ class SnappingSystem(System):
 
     def __init__(self, engine):
         super().__init__(engine)
-        self._cache: dict[int, tuple] = {}  # block -> (pose key, placed footprint, levels, ...)
+        self._placed = PlacedCache()
+        self._rows: dict[int, tuple] = {}  # block -> (its Placed, is a mass, box min x, z, max x, z)
 
     def process(self, dt: float) -> None:
         s = self.session
@@ -66,14 +67,11 @@ class SnappingSystem(System):
             dy, _i = sn.support_offset(base, top, fp, others["top"], others["polys"],
                                        float(cfg.snap("support_fraction")))
             shift[1] = dy
-        poses = {}
+        now = {}
         for e in blocks:
-            pe = esper.component_for_entity(e, Primitive)
-            poses[e] = moved_pose(pe, esper.component_for_entity(e, Transform), shift, dyaw, center)
-        # the ground is a floor: nothing of the subtree goes below y = 0
-        low = min(esper.component_for_entity(e, Primitive).base_y + poses[e][0][1] for e in blocks)
-        if low < 0:
-            poses = {e: ((t[0], t[1] - low, t[2]), y) for e, (t, y) in poses.items()}
+            tr_e = esper.component_for_entity(e, Transform)
+            now[e] = (esper.component_for_entity(e, Primitive), (tr_e.translation, tr_e.yaw))
+        poses = group_poses(now, shift, dyaw, center)
         if before is None:  # a new block: settled as part of its Generate, no command of its own
             for e, (t, y) in poses.items():
                 tr_e = esper.component_for_entity(e, Transform)
@@ -98,25 +96,20 @@ class SnappingSystem(System):
             p = esper.component_for_entity(e, Primitive)
             if not p.alive:
                 continue
-            tr = esper.component_for_entity(e, Transform)
-            key = (tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y)
-            hit = self._cache.get(e)
-            if hit is None or hit[0] != key:
-                fp = placed_footprint(p, tr)
-                b, t = placed_levels(p, tr)
-                cat = reg[p.block_type].category if p.block_type in reg else "other"
-                hit = self._cache[e] = (key, fp, b, t, cat == "mass", sn.polygon(fp),
-                                        np.concatenate([fp.min(axis=0), fp.max(axis=0)]))
+            shape = self._placed.get(e, p, esper.component_for_entity(e, Transform))
+            row = self._rows.get(e)
+            if row is None or row[0] is not shape:  # this block moved or changed since last time
+                is_mass = p.block_type in reg and reg[p.block_type].category == "mass"
+                row = self._rows[e] = (shape, is_mass, shape.box[[0, 2, 3, 5]])
             ids.append(e)
-            fps.append(hit[1])
-            base.append(hit[2])
-            top.append(hit[3])
-            mass.append(hit[4])
-            polys.append(hit[5])
-            boxes.append(hit[6])
+            fps.append(shape.footprint)
+            base.append(shape.base)
+            top.append(shape.top)
+            mass.append(row[1])
+            polys.append(shape.polygon)
+            boxes.append(row[2])
         return {"ids": ids, "fps": fps, "base": np.array(base), "top": np.array(top),
-                "mass": np.array(mass, dtype=bool), "polys": polys,
-                "boxes": np.array(boxes).reshape(-1, 4)}
+                "mass": np.array(mass, dtype=bool), "polys": polys, "boxes": np.array(boxes).reshape(-1, 4)}
 
 
 def _box_gap(fp: np.ndarray, boxes: np.ndarray) -> np.ndarray:

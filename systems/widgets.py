@@ -16,7 +16,7 @@ import numpy as np
 
 from buildingsketch.components import Primitive, Transform, Widget
 from buildingsketch.engine.commands import subtree
-from buildingsketch.engine.placement import moved_pose, pivot, placed_footprint, placed_levels
+from buildingsketch.engine.placement import group_poses, pivot, placed_footprint, placed_levels
 from buildingsketch.systems import System
 
 
@@ -95,12 +95,9 @@ class WidgetSystem(System):
 def drag_subtree(before: dict, shift, dyaw: float, center) -> None:
     """Place every block of a grabbed subtree: its pose before the gesture, turned by `dyaw`
     about `center` and shifted, lifted as a whole so that nothing goes below the ground."""
-    poses = {}
-    for e, (t, y) in before.items():
-        poses[e] = moved_pose(esper.component_for_entity(e, Primitive), Transform(t, y), shift, dyaw, center)
-    low = min(esper.component_for_entity(e, Primitive).base_y + poses[e][0][1] for e in poses)
-    lift = max(0.0, -low)
+    poses = group_poses({e: (esper.component_for_entity(e, Primitive), pose) for e, pose in before.items()},
+                        shift, dyaw, center)
     for e, (t, y) in poses.items():
         tr = esper.component_for_entity(e, Transform)
-        tr.translation, tr.yaw = (t[0], t[1] + lift, t[2]), y
+        tr.translation, tr.yaw = t, y
         esper.component_for_entity(e, Primitive).dirty = True

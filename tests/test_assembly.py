@@ -9,7 +9,7 @@ import pytest
 
 from buildingsketch.components import Hierarchy, Primitive, Transform
 from buildingsketch.engine.config import Config
-from buildingsketch.engine.placement import pivot, placed_footprint, placed_levels
+from buildingsketch.engine.placement import placed_footprint, placed_levels
 from buildingsketch.engine.plugin_api import BlockType, Generated, Registry
 from buildingsketch.engine.runner import run_entries
 from buildingsketch.engine.world import Engine
@@ -74,16 +74,10 @@ def levels(eng, e):
 
 def move(eng, block, by=(0.0, 0.0, 0.0), yaw=0.0):
     """The widgets' path without a hand: drag the subtree, release, let it settle (one frame)."""
-    from buildingsketch.engine.commands import subtree
+    from buildingsketch.engine.actions import move_block
     from buildingsketch.engine.input.frames import InputFrame
-    from buildingsketch.systems.widgets import drag_subtree
 
-    with eng.active():
-        before = {e: (eng.component(e, Transform).translation, eng.component(e, Transform).yaw) for e in subtree(block)}
-        p, tr = eng.component(block, Primitive), eng.component(block, Transform)
-        c = pivot(p)[[0, 2]] + np.array([tr.translation[0], tr.translation[2]])
-        drag_subtree(before, np.asarray(by, dtype=float), yaw, c)
-        eng.session.move_releases.append((block, before))
+    move_block(eng, block, by=by, yaw=yaw)
     eng.step(InputFrame(t=eng.session.frame.t + 1 / 90))
 
 
@@ -257,7 +251,6 @@ def test_apply_appearance_regenerates_one_block_as_one_undoable_command():
     """The real cuboid plug-in: Apply another window type and wall to one block, then undo."""
     from buildingsketch.engine.actions import restyle_block
     from buildingsketch.engine.bench import template_strokes
-    from conftest import ToyRecognizer  # noqa: F401  (the real recognizer is not needed here)
 
     class Cuboids:
         segment = None

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.plugin_api import BlockType, Generated, Registry
 from buildingsketch.engine.validity import checked_generated, mesh_problem, plain_data
