@@ -30,16 +30,17 @@ def demo_session_path() -> str:
     return str(resources.files("buildingsketch.assets") / "sessions" / "demo.bsrec")
 
 
-def write_outputs(engine, out: str, render: bool) -> list[str]:
-    """report.json always; model.glb / model.obj / renders where those subsystems exist.
-    Returns the list of things that could not be produced (never faked)."""
+def write_outputs(engine, out: str, render: bool, report: dict | None = None) -> list[str]:
+    """report.json always (`report` if given, which gets the renders and missing outputs
+    added); model.glb / model.obj / renders where those subsystems exist. Returns the list of
+    things that could not be produced (never faked)."""
     from buildingsketch.engine.report import build_report, write_report
 
     from buildingsketch.engine.scene import save_scene
 
     os.makedirs(out, exist_ok=True)
     missing = []
-    report = build_report(engine)
+    report = build_report(engine) if report is None else report
     save_scene(engine, os.path.join(out, "scene.bsscene"))  # the whole world, to reopen later
     try:
         from buildingsketch.engine import export
@@ -66,16 +67,15 @@ def write_outputs(engine, out: str, render: bool) -> list[str]:
     return missing
 
 
-def _summary(engine, out: str, missing: list[str], extra: list[str] = ()) -> None:
+def _summary(engine, out: str, report: dict, extra: list[str] = ()) -> None:
+    """The run in a few lines, from the report.json just written."""
     blocks = engine.blocks()
     print(f"{len(blocks)} block(s), {len(engine.session.rejected)} rejected, "
           f"{engine.session.frame_index + 1} frames; outputs in {out}/")
     for e, p in blocks:
         print(f"  #{e} {p.block_type:<9} conf {p.confidence:.2f}  {p.mesh.triangle_count:>6} tris  "
               f"recognize {p.timings_ms.get('recognition', 0):.2f} ms  generate {p.timings_ms.get('generation', 0):.1f} ms")
-    from buildingsketch.engine.report import build_report
-
-    tot = build_report(engine)["totals"]
+    tot = report["totals"]
     floors = ", ".join(f"{t['floors']}" for t in tot["per_tree"] if t["masses"])
     print(f"  massing: {tot['trees']} building(s), floors {floors or '-'}, gross floor area "
           f"{tot['gross_floor_area_m2']:,.0f} m² (model scale 1:{engine.config.model_scale:g})")
@@ -83,9 +83,9 @@ def _summary(engine, out: str, missing: list[str], extra: list[str] = ()) -> Non
         print(f"  rejected Generate #{r.entry}: {r.reason}")
     for w in extra:
         print(f"  warning: {w}")
-    for m in missing:
+    for m in report["missing_outputs"]:
         print(f"  missing: {m}")
-    print(f"  digest {engine.digest()}")
+    print(f"  digest {report['digest']}")
 
 
 def _failed(res, expect_digest: bool = False) -> int:
@@ -100,15 +100,17 @@ def _failed(res, expect_digest: bool = False) -> int:
 
 
 def cmd_replay(args, expect_digest: bool = False) -> int:
+    from buildingsketch.engine.report import build_report
     from buildingsketch.engine.runner import replay
 
     res = replay(args.file)
     try:
-        missing = write_outputs(res.engine, args.out, args.render)
+        report = build_report(res.engine)
+        write_outputs(res.engine, args.out, args.render, report)
         warnings = list(res.warnings)
-        if not expect_digest and res.recorded_digest and res.recorded_digest != res.engine.digest():
+        if not expect_digest and res.recorded_digest and res.recorded_digest != report["digest"]:
             warnings.append(f"digest differs from the one recorded ({res.recorded_digest[:16]}...)")
-        _summary(res.engine, args.out, missing, warnings)
+        _summary(res.engine, args.out, report, warnings)
         return _failed(res, expect_digest)
     finally:
         res.engine.close()
@@ -124,12 +126,14 @@ def cmd_demo(args) -> int:
 
 
 def cmd_sketch(args) -> int:
+    from buildingsketch.engine.report import build_report
     from buildingsketch.engine.runner import sketch
 
     res = sketch(args.file)
     try:
-        missing = write_outputs(res.engine, args.out, args.render)
-        _summary(res.engine, args.out, missing)
+        report = build_report(res.engine)
+        write_outputs(res.engine, args.out, args.render, report)
+        _summary(res.engine, args.out, report)
         return _failed(res)
     finally:
         res.engine.close()

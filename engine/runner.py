@@ -37,9 +37,10 @@ class RunResult:
         built = len(self.engine.blocks())
         if self.recorded_blocks is not None and built < self.recorded_blocks:
             out.append(f"built {built} of the {self.recorded_blocks} blocks the recording says it should")
-        if (expect_digest and self.same_libraries and self.recorded_digest
-                and self.recorded_digest != self.engine.digest()):
-            out.append(f"digest {self.engine.digest()[:16]}... differs from the recorded {self.recorded_digest[:16]}...")
+        if expect_digest and self.same_libraries and self.recorded_digest:
+            now = self.engine.digest()
+            if now != self.recorded_digest:
+                out.append(f"digest {now[:16]}... differs from the recorded {self.recorded_digest[:16]}...")
         return out
 
 
@@ -175,6 +176,7 @@ def run_entries(eng: Engine, entries: list[dict]) -> None:
             with eng.active():
                 eng.commands.push(DeleteStrokes(list(eng.session.pending_strokes)))
         eng.session.entry_counter = pos - 1  # the recognition system counts this press as `pos`
+        known = len(eng.session.blocks)
         for st in entry["strokes"]:
             times = t + dt * np.arange(len(st))
             eng.session.injected.append((np.asarray(st, dtype=np.float32), times))
@@ -188,9 +190,8 @@ def run_entries(eng: Engine, entries: list[dict]) -> None:
         while eng.session.in_flight or eng.session.generate_requests:
             t += dt
             eng.step(InputFrame(t=t))
-        for e, p in eng.blocks(alive_only=False):
-            if p.entry == pos:
-                made[pos] = e
+        for e in eng.session.blocks[known:]:  # this entry's block, if it made one
+            made[pos] = e
     eng.finish()
 
 
