@@ -12,10 +12,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import manifold3d as m3
 import numpy as np
 
-from buildingsketch.engine.geometry.csg import MANIFOLD_ERRORS
+from buildingsketch.engine.geometry import csg
 from buildingsketch.engine.mesh import MATERIALS, Mesh
 from buildingsketch.engine.plugin_api import Generated, PluginError
 
@@ -74,13 +73,9 @@ def mesh_problem(mesh: Mesh) -> str | None:
     if int(m.max()) >= len(MATERIALS):
         return f"unknown material id {int(m.max())} (known: 0..{len(MATERIALS) - 1})"
     try:
-        man = m3.Manifold(m3.Mesh(vert_properties=np.ascontiguousarray(v, dtype=np.float32),
-                                  tri_verts=np.ascontiguousarray(f, dtype=np.uint32)))
-        status = man.status().name  # manifold3d 3.x reports here
-    except MANIFOLD_ERRORS as e:  # 4.x raises from the constructor
-        status = str(e) or type(e).__name__
-    if status != "NoError":
-        return f"mesh is not a closed, consistently wound solid (manifold3d: {status})"
+        man = csg.solid(v, f)
+    except csg.CSGError as e:
+        return f"mesh is not a closed, consistently wound solid (manifold3d: {e})"
     if man.volume() <= 0:
         return "mesh is inside out or flat (non-positive volume)"
     return None

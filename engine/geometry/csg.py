@@ -245,13 +245,7 @@ def union_keeping_materials(meshes: list[Mesh]) -> Mesh:
     """One watertight mesh: the boolean union of closed meshes (roofs that cross), each output
     triangle taking the material of the input face it lies on (same plane, same facing; manifold
     keeps which input a triangle came from, not which face). Raises CSGError when invalid."""
-    mans = []
-    for m in meshes:
-        try:
-            mans.append(M(m3.Mesh(vert_properties=np.ascontiguousarray(m.vertices, dtype=np.float32),
-                                  tri_verts=np.ascontiguousarray(m.faces, dtype=np.uint32))).as_original())
-        except MANIFOLD_ERRORS as e:
-            raise CSGError(f"invalid solid: {e or type(e).__name__}") from None
+    mans = [solid(m.vertices, m.faces).as_original() for m in meshes]
     try:
         res = M.batch_boolean(mans, m3.OpType.Add)
         mm = res.to_mesh()
