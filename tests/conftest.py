@@ -83,6 +83,21 @@ class ToyRecognizer:
         return {"toy": "0"}
 
 
+def run_sketch_cli(tmp_path, doc: dict) -> dict:
+    """`buildingsketch sketch` on `doc` in a fresh process, as a user runs it: must exit 0;
+    returns the report.json it wrote."""
+    import json
+    import subprocess
+    import sys
+
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps(doc))
+    r = subprocess.run([sys.executable, "-m", "buildingsketch", "sketch", str(p), "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return json.loads((tmp_path / "o" / "report.json").read_text())
+
+
 @pytest.fixture
 def toy_registry():
     return Registry([BlockType("toybox", "mass", toy_template, toy_generate, provider="tests", version="1"),

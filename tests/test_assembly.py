@@ -2,8 +2,6 @@
 rotate with what rests on them, and form hierarchy trees by contact, without cycles."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -280,9 +278,6 @@ def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_p
     """The sketch file's action entries (interfaces.md), through the CLI with the real plug-ins
     and models: a tower with a roof is moved (the roof comes along), turned, restyled, deleted,
     undone; an action naming a block that does not exist is that entry's rejection."""
-    import subprocess
-    import sys
-
     from buildingsketch.engine.bench import template_strokes
 
     tower = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.2, outline_only=True)
@@ -299,12 +294,9 @@ def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_p
         {"action": "delete", "block": 1},
         {"action": "undo"},
     ]}
-    p = tmp_path / "s.json"
-    p.write_text(json.dumps(doc))
-    r = subprocess.run([sys.executable, "-m", "buildingsketch", "sketch", str(p), "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    from conftest import run_sketch_cli
+
+    rep = run_sketch_cli(tmp_path, doc)
     mass, hip = rep["blocks"]
     assert (mass["type"], hip["type"]) == ("cuboid", "hip") and (mass["entry"], hip["entry"]) == (1, 2)
     assert hip["parent"] == mass["id"] and hip["tree"] == mass["id"]

@@ -119,12 +119,9 @@ def test_sketch_command_builds_a_stacked_building(tmp_path):
     roof = [s + np.array([0, lift, 0], dtype=np.float32) for s in roof]
     doc = {"blocks": [{"strokes": [s.tolist() for s in tower], "appearance": {"wall": "concrete"}},
                       {"strokes": [s.tolist() for s in roof]}]}
-    p = tmp_path / "s.json"
-    p.write_text(json.dumps(doc))
-    r = subprocess.run([sys.executable, "-m", "buildingsketch", "sketch", str(p), "--out", str(tmp_path / "o")],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr
-    rep = json.loads((tmp_path / "o" / "report.json").read_text())
+    from conftest import run_sketch_cli
+
+    rep = run_sketch_cli(tmp_path, doc)
     assert [b["type"] for b in rep["blocks"]] == ["cuboid", "hip"], rep
     mass, roofb = rep["blocks"]
     assert roofb["parent"] == mass["id"] and roofb["tree"] == mass["tree"]

@@ -14,7 +14,7 @@ from buildingsketch.engine.geometry.fitting import FitError
 from buildingsketch.engine.plugin_api import Rejected
 
 
-def rejecting(what: str, fn: Callable[..., Any], *args: Any) -> Any:
+def rejecting(fn: Callable[..., Any], *args: Any) -> Any:
     try:
         return fn(*args)
     except Rejected:

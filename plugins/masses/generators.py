@@ -118,7 +118,7 @@ def _fit(kind: str, ctx: GenerateContext, loop3: np.ndarray):
 
 
 def generate_mass(ctx: GenerateContext, kind: str) -> Generated:
-    return rejecting(kind, _generate, ctx, kind)
+    return rejecting(_generate, ctx, kind)
 
 
 def _generate(ctx: GenerateContext, kind: str) -> Generated:

@@ -263,7 +263,7 @@ def _pitch(kind, spec):
 
 
 def generate_roof(ctx: GenerateContext, kind: str) -> Generated:
-    return rejecting(kind, _generate, ctx, kind)
+    return rejecting(_generate, ctx, kind)
 
 
 def _generate(ctx: GenerateContext, kind: str) -> Generated:

@@ -38,7 +38,7 @@ def _nearest_mass(ctx, c, size):
 
 
 def stairs(ctx: GenerateContext) -> Generated:
-    return rejecting("stairs", _generate, ctx)
+    return rejecting(_generate, ctx)
 
 
 def _generate(ctx: GenerateContext) -> Generated:
