@@ -96,13 +96,33 @@ class GenerationSystem(System):
         return out
 
     def _reject(self, req: GenerateRequest, reason: str, kind: str = "rejected") -> None:
-        r = Rejection(req.entry, reason, req.stroke_ids, kind)
         for e in req.stroke_ids:  # kept for the user to fix, shown marked as rejected
             if esper.entity_exists(e):
                 esper.component_for_entity(e, Stroke).rejected = True
+        self._record(Rejection(req.entry, reason, req.stroke_ids, kind), f"Generate #{req.entry}: {reason}")
+
+    def _record(self, r: Rejection, message: str) -> None:
         self.session.rejected.append(r)
-        self.session.say(f"Generate #{req.entry}: {reason}")
+        self.session.say(message)
         self.engine.events.emit("block_rejected", r)
+
+    def _plugin_error(self, err: PluginError) -> None:
+        self.engine.events.emit("plugin_error", err)
+        self.session.plugin_errors.append(str(err))
+
+    def _context(self, stroke_ids, appearance, entry: int, without: int | None = None) -> GenerateContext:
+        """What a generator gets for these strokes; `without`: a block not to count as already
+        there (the one being regenerated)."""
+        strokes = [esper.component_for_entity(e, Stroke) for e in stroke_ids]
+        return GenerateContext(
+            strokes=[st.points.copy() for st in strokes],
+            raw_strokes=[st.raw.copy() for st in strokes],
+            appearance=appearance.as_dict(),
+            blocks=tuple(b for b in self.block_infos() if b.id != without),
+            model_scale=self.engine.config.model_scale,
+            rng=np.random.default_rng([self.engine.config.seed, entry]),
+            segment=getattr(self.engine._recognizer, "segment", None),
+        )
 
     def _submit(self, req: GenerateRequest) -> None:
         s = self.session
@@ -120,17 +140,7 @@ class GenerationSystem(System):
         if req.label not in self.engine.registry:
             self._reject(req, f"no plug-in provides block type {req.label!r}")
             return
-        strokes = [esper.component_for_entity(e, Stroke) for e in req.stroke_ids]
-        rec = self.engine._recognizer
-        ctx = GenerateContext(
-            strokes=[st.points.copy() for st in strokes],
-            raw_strokes=[st.raw.copy() for st in strokes],
-            appearance=req.appearance.as_dict(),
-            blocks=tuple(self.block_infos()),
-            model_scale=self.engine.config.model_scale,
-            rng=np.random.default_rng([self.engine.config.seed, req.entry]),
-            segment=getattr(rec, "segment", None),
-        )
+        ctx = self._context(req.stroke_ids, req.appearance, req.entry)
         bt = self.engine.registry[req.label]
         if self._pool is not None:
             fut = self._pool.submit(run_generator, bt, ctx)
@@ -185,18 +195,11 @@ class GenerationSystem(System):
         if not p.alive or p.block_type not in self.engine.registry:
             self._reject_restyle(entry, f"block {block} cannot be restyled (deleted or its plug-in is missing)")
             return
-        strokes = [esper.component_for_entity(e, Stroke) for e in p.stroke_ids]
-        rec = self.engine._recognizer
-        ctx = GenerateContext(
-            strokes=[st.points.copy() for st in strokes], raw_strokes=[st.raw.copy() for st in strokes],
-            appearance=appearance.as_dict(), blocks=tuple(b for b in self.block_infos() if b.id != block),
-            model_scale=self.engine.config.model_scale,
-            rng=np.random.default_rng([self.engine.config.seed, p.entry]), segment=getattr(rec, "segment", None))
+        ctx = self._context(p.stroke_ids, appearance, p.entry, without=block)
         status, out, ms = run_generator(self.engine.registry[p.block_type], ctx)
         if status != "ok":
             if status == "error":
-                self.engine.events.emit("plugin_error", out)
-                self.session.plugin_errors.append(str(out))
+                self._plugin_error(out)
             self._reject_restyle(entry, f"{p.block_type}: {out}", "plugin_error" if status == "error" else "rejected")
             return
         keys = ("params", "mesh", "footprint", "base_y", "top_y", "appearance")
@@ -207,10 +210,7 @@ class GenerationSystem(System):
         self.session.say(f"applied {appearance.wall} / {appearance.window} / {appearance.floor_height:g} m to block {block}")
 
     def _reject_restyle(self, entry: int, reason: str, kind: str = "rejected") -> None:
-        r = Rejection(entry, reason, (), kind)
-        self.session.rejected.append(r)
-        self.session.say(reason)
-        self.engine.events.emit("block_rejected", r)
+        self._record(Rejection(entry, reason, (), kind), reason)
 
     def _apply(self, req: GenerateRequest, fut: Future) -> None:
         status, out, ms = fut.result()
@@ -218,8 +218,7 @@ class GenerationSystem(System):
             self._reject(req, f"{req.label}: {out}")
             return
         if status == "error":
-            self.engine.events.emit("plugin_error", out)
-            self.session.plugin_errors.append(str(out))
+            self._plugin_error(out)
             self._reject(req, str(out), "plugin_error")
             return
         g = out
