@@ -196,7 +196,7 @@ def cmd_plugins(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from buildingsketch.engine import bench
+    from buildingsketch.engine.bench import harness as bench
 
     return bench.main(json_out=args.json, quick=args.quick, only=args.only)
 

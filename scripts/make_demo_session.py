@@ -14,7 +14,7 @@ import argparse
 
 import numpy as np
 
-from buildingsketch.engine.bench import template_strokes as placed
+from buildingsketch.engine.bench.harness import template_strokes as placed
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.world import Engine

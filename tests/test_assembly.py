@@ -248,7 +248,7 @@ def test_random_stacks_and_moves_never_make_a_cycle(eng):
 def test_apply_appearance_regenerates_one_block_as_one_undoable_command():
     """The real cuboid plug-in: Apply another window type and wall to one block, then undo."""
     from buildingsketch.engine.actions import restyle_block
-    from buildingsketch.engine.bench import template_strokes
+    from buildingsketch.engine.bench.harness import template_strokes
 
     class Cuboids:
         segment = None
@@ -278,7 +278,7 @@ def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_p
     """The sketch file's action entries (interfaces.md), through the CLI with the real plug-ins
     and models: a tower with a roof is moved (the roof comes along), turned, restyled, deleted,
     undone; an action naming a block that does not exist is that entry's rejection."""
-    from buildingsketch.engine.bench import template_strokes
+    from buildingsketch.engine.bench.harness import template_strokes
 
     tower = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.2, outline_only=True)
     roof = template_strokes("hip", 4, at=(0.0, 0.0), size=0.15)

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from buildingsketch.engine.bench import template_strokes
+from buildingsketch.engine.bench.harness import template_strokes
 from buildingsketch.engine.cli import demo_session_path
 from buildingsketch.engine.recording import read_recording
 from buildingsketch.engine.runner import replay

@@ -1,9 +1,9 @@
-"""The generation benchmark module's contract (engine/bench_generation.py)."""
+"""The generation benchmark module's contract (engine/bench/generation.py)."""
 from __future__ import annotations
 
 import math
 
-from buildingsketch.engine import bench_generation
+from buildingsketch.engine.bench import generation as bench_generation
 
 
 def test_bench_generation_quick_contract():

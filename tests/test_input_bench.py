@@ -1,7 +1,7 @@
 """The input benchmark runs quickly and meets its targets on its synthetic data."""
 from __future__ import annotations
 
-from buildingsketch.engine import bench_input
+from buildingsketch.engine.bench import input as bench_input
 
 
 def test_bench_input_quick():

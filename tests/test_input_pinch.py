@@ -288,7 +288,7 @@ def test_events_fire_in_order(make_engine):
 
 
 def test_replaying_the_same_frames_twice_gives_the_same_digest(make_engine):
-    from buildingsketch.engine.bench_input import noisy_session, random_stroke
+    from buildingsketch.engine.bench.input import noisy_session, random_stroke
 
     rng = np.random.default_rng(5)
     frames, _ = noisy_session([random_stroke(rng) for _ in range(4)], rng)

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from buildingsketch.engine.bench_input import noisy_session
+from buildingsketch.engine.bench.input import noisy_session
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.synth import SessionScript

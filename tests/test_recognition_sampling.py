@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from buildingsketch.engine.bench_recognition import sampling_variants
+from buildingsketch.engine.bench.recognition import sampling_variants
 from buildingsketch.engine.recognition import get_recognizer
 from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition.data import builtin_registry

@@ -136,7 +136,7 @@ def export_rows(n: int) -> list[dict]:
     import tempfile
 
     from buildingsketch.engine import export
-    from buildingsketch.engine.bench import _grid_entries
+    from buildingsketch.engine.bench.harness import _grid_entries
     from buildingsketch.engine.config import Config
     from buildingsketch.engine.runner import run_entries
     from buildingsketch.engine.world import Engine

@@ -27,7 +27,7 @@ def _rss_mb() -> float:
 
 def long_session(marks_min: tuple[float, ...]) -> list[tuple[float, float, int, int, float]]:
     """(minutes, RSS MB, blocks, frames, wall s) at each mark."""
-    from buildingsketch.engine.bench import template_strokes
+    from buildingsketch.engine.bench.harness import template_strokes
     from buildingsketch.engine.config import Config
     from buildingsketch.engine.input.synth import SessionScript
     from buildingsketch.engine.world import Engine
@@ -59,7 +59,7 @@ def long_session(marks_min: tuple[float, ...]) -> list[tuple[float, float, int, 
 
 
 def run(quick: bool = False) -> list[dict]:
-    from buildingsketch.engine.bench import _row
+    from buildingsketch.engine.bench.harness import _row
 
     marks = (10.0, 20.0) if quick else (10.0, 60.0)
     res = long_session(marks)

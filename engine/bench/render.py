@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from buildingsketch.engine.bench import _row, populated_engine
+from buildingsketch.engine.bench.harness import _row, populated_engine
 
 COUNTS = (10, 100, 1000)
 

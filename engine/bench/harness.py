@@ -13,12 +13,12 @@ import time
 import numpy as np
 
 GROUPS = {
-    "engine": "buildingsketch.engine.bench",
-    "input": "buildingsketch.engine.bench_input",
-    "recognition": "buildingsketch.engine.bench_recognition",
-    "generation": "buildingsketch.engine.bench_generation",
-    "session": "buildingsketch.engine.bench_session",
-    "render": "buildingsketch.engine.bench_render",
+    "engine": "buildingsketch.engine.bench.harness",
+    "input": "buildingsketch.engine.bench.input",
+    "recognition": "buildingsketch.engine.bench.recognition",
+    "generation": "buildingsketch.engine.bench.generation",
+    "session": "buildingsketch.engine.bench.session",
+    "render": "buildingsketch.engine.bench.render",
 }
 
 
