@@ -1,7 +1,7 @@
 """The interactive apps: `buildingsketch desktop` (mouse, a window) and `buildingsketch vr`.
 
 Both are thin loops: a device adapter makes an InputFrame per tick (engine/input/desktop.py,
-engine/input/vr.py), the engine steps, the renderer (engine/offscreen.py, attached to the engine
+engine/input/vr.py), the engine steps, the renderer (engine/render/renderer.py, attached to the engine
 so the render system drives it) draws, and the picture goes to a window or the headset.
 Frame times come from the device clock at input, are stored in the frame, and are all the engine
 ever sees, so a recorded session replays exactly.
@@ -82,7 +82,7 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
 
     from buildingsketch.engine.input.desktop import DesktopInput
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.render.renderer import Renderer
     from buildingsketch.engine.ui_panels import Panels, imgui_available
 
     eng = _open_engine(args)  # a bad --open scene fails here, with one line, before any window
@@ -233,7 +233,7 @@ def vr_step(eng, vr_in, t: float, poses=None) -> None:
     pokes included, so they are recorded) -> engine. The grip toggles the engine's own mode.
     Split out of the loop so tests drive it with fake OpenVR and Leap modules. With a renderer,
     the eyes show the panel where it was poked this frame and the hands (display only)."""
-    from buildingsketch.engine.render_guides import Guides
+    from buildingsketch.engine.render.guides import Guides
 
     frame = vr_in.frame(t, poses=poses, mode=eng.session.mode)
     if eng.renderer is not None:
@@ -247,7 +247,7 @@ def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a hea
 
     from buildingsketch.engine.input.openvr_input import error_text, hmd34_to_matrix
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.render.renderer import Renderer
 
     try:
         glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context

@@ -54,7 +54,7 @@ def write_outputs(engine, out: str, render: bool, report: dict | None = None) ->
             missing.append(f"model export failed: {type(e).__name__}: {e}")
     if render:
         try:
-            from buildingsketch.engine import offscreen
+            from buildingsketch.engine.render import renderer as offscreen
         except ImportError:
             missing.append("render.png (the renderer is not implemented yet)")
         else:

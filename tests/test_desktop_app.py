@@ -174,7 +174,7 @@ def test_panel_click_is_a_recorded_press(display, tmp_path):
     from PIL import Image
 
     from buildingsketch.engine.recording import read_recording
-    from buildingsketch.engine.render_guides import ACTIVE_RGBA
+    from buildingsketch.engine.render.guides import ACTIVE_RGBA
 
     rec = tmp_path / "panel.bsrec"
     r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "p.bsscene"),

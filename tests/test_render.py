@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from buildingsketch.engine import offscreen
+from buildingsketch.engine.render import renderer as offscreen
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.palette import BACKGROUND_RGB
 from buildingsketch.engine.runner import run_entries
@@ -154,7 +154,7 @@ def _pending_line(eng, z=0.0, y=0.1):
 
 
 def test_pending_stroke_is_inked_along_its_projection(make_engine):
-    from buildingsketch.engine.render_guides import INK_RGBA
+    from buildingsketch.engine.render.guides import INK_RGBA
 
     eng = make_engine(generation_worker=False)
     r = offscreen.Renderer(SMALL, samples=0)
@@ -183,7 +183,7 @@ def test_rejected_stroke_is_drawn_in_the_rejected_colour():
     marked rejected: drawn red, no longer in ink blue."""
     from buildingsketch.engine import world
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.render_guides import INK_RGBA, REJECTED_RGBA
+    from buildingsketch.engine.render.guides import INK_RGBA, REJECTED_RGBA
 
     eng = world.Engine(Config(generation_worker=False))
     r = offscreen.Renderer(SMALL, samples=0)
@@ -210,7 +210,7 @@ def test_rejected_stroke_is_drawn_in_the_rejected_colour():
 
 
 def test_plane_cursor_and_move_handles_are_drawn(make_engine):
-    from buildingsketch.engine.render_guides import CURSOR_RGBA, MOVE_HANDLE_RGBA, PLANE_EDGE_RGBA, Guides
+    from buildingsketch.engine.render.guides import CURSOR_RGBA, MOVE_HANDLE_RGBA, PLANE_EDGE_RGBA, Guides
 
     eng = make_engine(generation_worker=False)
     run_entries(eng, [{"strokes": [square(0.0, 0.0, 0.15, 0.05)]}])

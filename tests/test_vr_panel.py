@@ -139,7 +139,7 @@ def test_grip_toggles_between_draw_and_move():
 
 
 def _offscreen():
-    from buildingsketch.engine import offscreen
+    from buildingsketch.engine.render import renderer as offscreen
 
     ok, why = offscreen.egl_available()
     if not ok:
@@ -155,7 +155,7 @@ def _mask(img, rgba, tol=12):
 def test_eye_render_shows_the_panel_its_labels_and_the_hands():
     from buildingsketch.engine.input.frames import Hand
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.render_guides import (BUTTON_RGBA, HAND_RGBA, HOVER_RGBA, LABEL_RGBA, PANEL_RGBA,
+    from buildingsketch.engine.render.guides import (BUTTON_RGBA, HAND_RGBA, HOVER_RGBA, LABEL_RGBA, PANEL_RGBA,
                                                      Guides)
 
     offscreen = _offscreen()

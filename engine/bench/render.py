@@ -48,7 +48,7 @@ def _attach(renderer, eng) -> None:
 
 
 def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int, dict[str, float]]:
-    from buildingsketch.engine.offscreen import Renderer
+    from buildingsketch.engine.render.renderer import Renderer
 
     res: dict[int, dict[str, float]] = {}
     for n in counts:
@@ -79,7 +79,7 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
 
 
 def run(quick: bool = False) -> list[dict]:
-    from buildingsketch.engine.offscreen import egl_available
+    from buildingsketch.engine.render.renderer import egl_available
 
     ok, why = egl_available()
     if not ok:

@@ -176,7 +176,7 @@ class DesktopInput:
 
     def guides(self):
         """What the renderer shows of this adapter: the drawing plane or surface and the cursor."""
-        from buildingsketch.engine.render_guides import Guides
+        from buildingsketch.engine.render.guides import Guides
 
         d = self.describe()
         surface = self.surface.triangles() if self.mode == "extruded" and self.surface is not None else None

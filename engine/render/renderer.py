@@ -286,7 +286,7 @@ class Renderer:
     """Offscreen renderer of an engine's blocks (see the module docstring)."""
 
     def __init__(self, size: tuple[int, int] = DEFAULT_SIZE, samples: int = 4, ctx=None, shadows: bool = True):
-        from buildingsketch.engine.render_guides import StrokeInk
+        from buildingsketch.engine.render.guides import StrokeInk
 
         self.ctx = ctx if ctx is not None else get_context()
         self.size = (int(size[0]), int(size[1]))
@@ -359,7 +359,7 @@ class Renderer:
             self.block_draw_calls += 1
 
     def draw(self, engine=None, view: str | None = None) -> None:
-        from buildingsketch.engine.render_guides import guide_rows, handle_rows, selection_rows
+        from buildingsketch.engine.render.guides import guide_rows, handle_rows, selection_rows
 
         t0 = time.perf_counter()
         self.draw_calls = self.block_draw_calls = 0
