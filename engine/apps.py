@@ -196,7 +196,7 @@ def _open_engine(args):
     path = getattr(args, "open", None)
     if not path:
         return world.Engine()
-    from buildingsketch.engine.scene import load_scene
+    from buildingsketch.engine.io.scene import load_scene
 
     return load_scene(path)
 
@@ -207,7 +207,7 @@ def _end_session(eng, args) -> None:
         eng.stop_recording()
     eng.finish()
     if getattr(args, "save", None):
-        from buildingsketch.engine.scene import save_scene
+        from buildingsketch.engine.io.scene import save_scene
 
         save_scene(eng, args.save)
 

@@ -20,8 +20,8 @@ class CLIError(Exception):
 
 def _user_errors():
     from buildingsketch.engine.input.handframes import InputFileError
-    from buildingsketch.engine.recording import RecordingError
-    from buildingsketch.engine.scene import SceneError
+    from buildingsketch.engine.io.recording import RecordingError
+    from buildingsketch.engine.io.scene import SceneError
 
     return (InputFileError, RecordingError, SceneError, CLIError)
 
@@ -34,16 +34,16 @@ def write_outputs(engine, out: str, render: bool, report: dict | None = None) ->
     """report.json always (`report` if given, which gets the renders and missing outputs
     added); model.glb / model.obj / renders where those subsystems exist. Returns the list of
     things that could not be produced (never faked)."""
-    from buildingsketch.engine.report import build_report, write_report
+    from buildingsketch.engine.io.report import build_report, write_report
 
-    from buildingsketch.engine.scene import save_scene
+    from buildingsketch.engine.io.scene import save_scene
 
     os.makedirs(out, exist_ok=True)
     missing = []
     report = build_report(engine) if report is None else report
     save_scene(engine, os.path.join(out, "scene.bsscene"))  # the whole world, to reopen later
     try:
-        from buildingsketch.engine import export
+        from buildingsketch.engine.io import export
     except ImportError:
         missing.append("model.glb/model.obj (export is not implemented yet)")
     else:
@@ -100,8 +100,8 @@ def _failed(res, expect_digest: bool = False) -> int:
 
 
 def cmd_replay(args, expect_digest: bool = False) -> int:
-    from buildingsketch.engine.report import build_report
-    from buildingsketch.engine.runner import replay
+    from buildingsketch.engine.io.report import build_report
+    from buildingsketch.engine.io.sketch import replay
 
     res = replay(args.file)
     try:
@@ -126,8 +126,8 @@ def cmd_demo(args) -> int:
 
 
 def cmd_sketch(args) -> int:
-    from buildingsketch.engine.report import build_report
-    from buildingsketch.engine.runner import sketch
+    from buildingsketch.engine.io.report import build_report
+    from buildingsketch.engine.io.sketch import sketch
 
     res = sketch(args.file)
     try:
@@ -142,15 +142,15 @@ def cmd_sketch(args) -> int:
 def cmd_export(args) -> int:
     """model.glb and/or model.obj + model.mtl (docs/outputs.md) of a saved scene, or of a
     recording replayed headless; nothing else is written."""
-    from buildingsketch.engine import export
+    from buildingsketch.engine.io import export
 
     src, res = args.file, None
     if src.endswith(".bsscene"):
-        from buildingsketch.engine.scene import load_scene
+        from buildingsketch.engine.io.scene import load_scene
 
         engine = load_scene(src)
     elif src.endswith((".bsrec", ".jsonl")):
-        from buildingsketch.engine.runner import replay
+        from buildingsketch.engine.io.sketch import replay
 
         res = replay(src)
         engine = res.engine

@@ -14,7 +14,7 @@ import os
 import struct
 from importlib import resources
 
-from buildingsketch.engine.atomic import checked_size, write_atomic
+from buildingsketch.engine.io.atomic import checked_size, write_atomic
 
 MAX_GLB_BYTES = 256 << 20  # base64 makes the page 4/3 of this; browsers struggle well before
 MAX_REPORT_BYTES = 64 << 20

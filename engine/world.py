@@ -184,7 +184,7 @@ class Engine:
 
     # -- recording ---------------------------------------------------------------------------
     def start_recording(self, path) -> None:
-        from buildingsketch.engine.recording import RecordingWriter
+        from buildingsketch.engine.io.recording import RecordingWriter
 
         self.recorder = RecordingWriter(path, self.recording_header())
 

@@ -9,7 +9,7 @@ from buildingsketch.components import Hierarchy, Primitive, Transform
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.placement import placed_footprint, placed_levels
 from buildingsketch.engine.plugin_api import BlockType, Generated, Registry
-from buildingsketch.engine.runner import run_entries
+from buildingsketch.engine.io.sketch import run_entries
 from buildingsketch.engine.world import Engine
 from conftest import box_mesh, square, toy_template
 
@@ -109,7 +109,7 @@ def test_a_mass_drawn_a_little_above_the_ground_rests_on_it():
                 assert lo == pytest.approx(0.0, abs=1e-9) and not h.floating and h.support == "ground"
             else:
                 assert lo == pytest.approx(gap) and h.floating
-                from buildingsketch.engine.report import build_report
+                from buildingsketch.engine.io.report import build_report
 
                 assert build_report(reg_eng)["blocks"][0]["floating"] is True
 
@@ -312,8 +312,8 @@ def test_scripted_actions_in_a_sketch_file_move_rotate_restyle_delete_undo(tmp_p
 def test_a_saved_scene_loads_to_the_same_digest_and_keeps_assembly_state(tmp_path):
     from buildingsketch.engine.cli import demo_session_path
     from buildingsketch.engine.input.frames import InputFrame
-    from buildingsketch.engine.runner import replay
-    from buildingsketch.engine.scene import load_scene, save_scene
+    from buildingsketch.engine.io.sketch import replay
+    from buildingsketch.engine.io.scene import load_scene, save_scene
 
     res = replay(demo_session_path())
     try:

@@ -128,11 +128,11 @@ def test_desktop_app_draws_with_the_mouse(display, tmp_path):
     assert np.allclose(doc["blocks"][0]["size"], [0.1, 0.1], atol=0.01)
     assert doc["blocks"][0]["top"] == pytest.approx(0.3, abs=0.002)
     # the session was recorded as it ran
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     assert len(read_recording(rec).frames) == doc["frames"]
     # and saved on close: the scene reopens with the block
-    from buildingsketch.engine.scene import load_scene
+    from buildingsketch.engine.io.scene import load_scene
     from conftest import toy_generate, toy_template
     from buildingsketch.engine.plugin_api import BlockType, Registry
 
@@ -173,7 +173,7 @@ def test_panel_click_is_a_recorded_press(display, tmp_path):
     pytest.importorskip("imgui_bundle")
     from PIL import Image
 
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
     from buildingsketch.engine.render.guides import ACTIVE_RGBA
 
     rec = tmp_path / "panel.bsrec"
@@ -200,7 +200,7 @@ def test_apply_on_the_appearance_panel_restyles_and_is_recorded(display, tmp_pat
     import sys
 
     pytest.importorskip("imgui_bundle")
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     rec = tmp_path / "apply.bsrec"
     r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "a.bsscene"),
@@ -219,7 +219,7 @@ def test_sigterm_saves_and_closes_the_recording(display, tmp_path):
     import signal
     import sys
 
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     rec, scene = tmp_path / "t.bsrec", tmp_path / "t.bsscene"
     p = subprocess.Popen([sys.executable, "-m", "buildingsketch", "desktop", "--record", str(rec), "--save", str(scene)],

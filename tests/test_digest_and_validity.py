@@ -16,7 +16,7 @@ from conftest import ToyRecognizer, box_mesh, square, toy_generate, toy_template
 
 def _build(registry, entries=2):
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
     from buildingsketch.engine.world import Engine
 
     eng = Engine(Config(), registry=registry, recognizer=ToyRecognizer())

@@ -12,8 +12,8 @@ import pytest
 
 from buildingsketch.engine.bench.harness import template_strokes
 from buildingsketch.engine.cli import demo_session_path
-from buildingsketch.engine.recording import read_recording
-from buildingsketch.engine.runner import replay
+from buildingsketch.engine.io.recording import read_recording
+from buildingsketch.engine.io.sketch import replay
 
 
 def test_the_shipped_demo_replays_to_the_digest_stored_in_it():

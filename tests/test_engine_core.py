@@ -213,7 +213,7 @@ def test_idle_scene_does_no_per_block_work(make_engine):
     """Systems work on change: with many blocks and no input, no system touches a block."""
     eng = make_engine(generation_worker=False)
     entries = [{"strokes": [square(cx=0.2 * (i % 10), cz=0.2 * (i // 10), half=0.05)], "appearance": None} for i in range(30)]
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
 
     run_entries(eng, entries)
     assert len(eng.blocks()) == 30

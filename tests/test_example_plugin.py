@@ -20,7 +20,7 @@ import pytest
 
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.plugin_api import Registry, Rejected, discover
-from buildingsketch.engine.runner import run_entries
+from buildingsketch.engine.io.sketch import run_entries
 
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "examples" / "buildingsketch-arch"

@@ -17,10 +17,10 @@ import pytest
 import trimesh
 
 from buildingsketch.components import Hierarchy, Transform
-from buildingsketch.engine import export
+from buildingsketch.engine.io import export
 from buildingsketch.engine.mesh import MATERIALS, Mesh
 from buildingsketch.engine.placement import pivot, placed_mesh
-from buildingsketch.engine.runner import run_entries
+from buildingsketch.engine.io.sketch import run_entries
 
 from conftest import box_mesh, square
 

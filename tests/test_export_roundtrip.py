@@ -22,7 +22,7 @@ from test_export import NO_VALIDATOR, validate, validator
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
     from buildingsketch.engine.cli import demo_session_path, write_outputs
-    from buildingsketch.engine.runner import replay
+    from buildingsketch.engine.io.sketch import replay
 
     out = tmp_path_factory.mktemp("demo")
     res = replay(demo_session_path())

@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import Hand, InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
-from buildingsketch.engine.recording import FORMAT as REC_FORMAT
-from buildingsketch.engine.recording import RecordingError, read_recording
-from buildingsketch.engine.runner import _parse_sketch
-from buildingsketch.engine.scene import SceneError, load_scene, scene_bytes
+from buildingsketch.engine.io.recording import FORMAT as REC_FORMAT
+from buildingsketch.engine.io.recording import RecordingError, read_recording
+from buildingsketch.engine.io.sketch import _parse_sketch
+from buildingsketch.engine.io.scene import SceneError, load_scene, scene_bytes
 from buildingsketch.engine.world import Engine
 from conftest import ToyRecognizer, square
 
@@ -314,7 +314,7 @@ entry_strategy = st.one_of(
 @settings(FUZZ, max_examples=25)
 @given(blocks=st.lists(entry_strategy, min_size=1, max_size=6))
 def test_sketch_action_sequences_run(tmp_path, blocks):
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
 
     p = tmp_path / "s.json"
     p.write_text(json.dumps({"blocks": blocks}))

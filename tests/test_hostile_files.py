@@ -6,8 +6,8 @@ import msgpack
 import pytest
 
 from buildingsketch.engine.cli import main
-from buildingsketch.engine.recording import FORMAT as REC_FORMAT
-from buildingsketch.engine.scene import FORMAT as SCENE_FORMAT
+from buildingsketch.engine.io.recording import FORMAT as REC_FORMAT
+from buildingsketch.engine.io.scene import FORMAT as SCENE_FORMAT
 
 DEEP = 200_000
 
@@ -149,7 +149,7 @@ def test_hostile_recording_starts(tmp_path, capsys, start, needle):
     (msgpack.packb(["X", 1]), "unexpected record after frame 1"),
 ])
 def test_hostile_recording_tails_replay_what_is_whole_with_a_warning(tmp_path, tail, warning):
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     p = tmp_path / "r.bsrec"
     p.write_bytes(rec_bytes({}) + tail)
@@ -160,7 +160,7 @@ def test_hostile_recording_tails_replay_what_is_whole_with_a_warning(tmp_path, t
 
 
 def test_a_recording_cannot_switch_strict_mode_on(tmp_path):
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     p = tmp_path / "r.bsrec"
     p.write_bytes(rec_bytes({"config": {"strict": True, "tick_hz": 60}}, footer={"frames": 1, "digest": None}))
@@ -225,7 +225,7 @@ def test_hostile_scene_files(tmp_path, capsys, over, needle):
 
 
 def test_the_scene_fixture_itself_loads(tmp_path, toy_registry):
-    from buildingsketch.engine.scene import load_scene
+    from buildingsketch.engine.io.scene import load_scene
 
     p = tmp_path / "x.bsscene"
     p.write_bytes(msgpack.packb(scene_doc(), use_bin_type=True))
@@ -248,7 +248,7 @@ def test_the_config_schema_covers_every_config_field():
     from dataclasses import fields
 
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.schemas import ConfigSchema, validate_config
+    from buildingsketch.engine.io.schemas import ConfigSchema, validate_config
 
     assert {f.name for f in fields(Config)} <= set(ConfigSchema.__struct_fields__)
     assert Config.from_dict(validate_config(Config().to_dict())) == Config()  # defaults pass unchanged
@@ -270,7 +270,7 @@ def test_directories_and_fifos_are_refused(tmp_path, capsys, monkeypatch, kind, 
 
 def test_the_sketch_point_limit_is_the_recognizers():
     from buildingsketch.engine.recognition.features import MAX_POINTS
-    from buildingsketch.engine.schemas import MAX_ENTRY_POINTS
+    from buildingsketch.engine.io.schemas import MAX_ENTRY_POINTS
 
     assert MAX_ENTRY_POINTS == MAX_POINTS
 
@@ -280,7 +280,7 @@ def test_the_appearance_schema_offers_what_the_generators_draw():
 
     from buildingsketch.engine.geometry.facade import WINDOWS
     from buildingsketch.engine.palette import WALL_LOOKS
-    from buildingsketch.engine.schemas import WALLS
-    from buildingsketch.engine.schemas import WINDOWS as SCHEMA_WINDOWS
+    from buildingsketch.engine.io.schemas import WALLS
+    from buildingsketch.engine.io.schemas import WINDOWS as SCHEMA_WINDOWS
 
     assert typing.get_args(SCHEMA_WINDOWS) == tuple(WINDOWS) and typing.get_args(WALLS) == tuple(WALL_LOOKS)

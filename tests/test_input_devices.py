@@ -516,7 +516,7 @@ def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engin
     from conftest import square
 
     from buildingsketch.engine.apps import vr_step
-    from buildingsketch.engine.recording import read_recording
+    from buildingsketch.engine.io.recording import read_recording
 
     leap = fake_leap()
     devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.6))},

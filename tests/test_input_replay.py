@@ -11,7 +11,7 @@ from buildingsketch.engine.bench.input import noisy_session
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.synth import SessionScript
-from buildingsketch.engine.runner import replay, sketch
+from buildingsketch.engine.io.sketch import replay, sketch
 from conftest import ToyRecognizer, square
 
 BLOCKS = [

@@ -6,8 +6,8 @@ import msgpack
 import pytest
 
 from buildingsketch.engine.input.synth import SessionScript
-from buildingsketch.engine.recording import FORMAT, RecordingError, read_recording
-from buildingsketch.engine.runner import replay
+from buildingsketch.engine.io.recording import FORMAT, RecordingError, read_recording
+from buildingsketch.engine.io.sketch import replay
 from conftest import ToyRecognizer, square
 
 
@@ -123,7 +123,7 @@ def test_missing_file_error(tmp_path):
 
 
 def test_replay_streams_frames_into_the_engine_as_they_are_read(make_engine, toy_registry, tmp_path, monkeypatch):
-    from buildingsketch.engine import runner
+    from buildingsketch.engine.io import sketch as runner
     from buildingsketch.engine.world import Engine
 
     path = tmp_path / "s.bsrec"
@@ -170,7 +170,7 @@ def test_truncated_stream_warnings_are_complete_after_the_replay(make_engine, to
 def test_handframe_replay_checks_the_whole_file_then_streams_it(make_engine, toy_registry, tmp_path, monkeypatch):
     import json
 
-    from buildingsketch.engine import runner
+    from buildingsketch.engine.io import sketch as runner
     from buildingsketch.engine.input.handframes import InputFileError
     from buildingsketch.engine.world import Engine
 

@@ -10,7 +10,7 @@ from PIL import Image
 from buildingsketch.engine.render import renderer as offscreen
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.palette import BACKGROUND_RGB
-from buildingsketch.engine.runner import run_entries
+from buildingsketch.engine.io.sketch import run_entries
 
 from conftest import box_mesh, square
 

@@ -8,10 +8,10 @@ from importlib.metadata import EntryPoint
 
 import pytest
 
-from buildingsketch.engine import atomic
+from buildingsketch.engine.io import atomic
 from buildingsketch.engine.input.synth import SessionScript
 from buildingsketch.engine.plugin_api import BlockType, PluginError, Registry, discover
-from buildingsketch.engine.scene import SceneError, load_scene, save_scene, scene_bytes
+from buildingsketch.engine.io.scene import SceneError, load_scene, save_scene, scene_bytes
 from conftest import ToyRecognizer, square, toy_generate, toy_template
 
 

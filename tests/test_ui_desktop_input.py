@@ -43,7 +43,7 @@ def test_a_click_in_move_mode_selects_the_block_apply_restyles(make_engine):
     """Move mode: a press on a block selects it; Apply (the A key here) targets it, not the
     newest block, and the input system restyles that one."""
     from buildingsketch.engine.input.synth import SessionScript
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
 
     from conftest import square
 

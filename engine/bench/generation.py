@@ -135,10 +135,10 @@ def export_rows(n: int) -> list[dict]:
     import os
     import tempfile
 
-    from buildingsketch.engine import export
+    from buildingsketch.engine.io import export
     from buildingsketch.engine.bench.harness import _grid_entries
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
     from buildingsketch.engine.world import Engine
 
     eng = Engine(Config(generation_worker=False))

@@ -66,7 +66,7 @@ def _grid_entries(n: int) -> list[dict]:
 
 def populated_engine(n: int, registry=None, recognizer=None):
     from buildingsketch.engine.config import Config
-    from buildingsketch.engine.runner import run_entries
+    from buildingsketch.engine.io.sketch import run_entries
     from buildingsketch.engine.world import Engine
 
     eng = Engine(Config(generation_worker=False), registry=registry, recognizer=recognizer)

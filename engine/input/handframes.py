@@ -1,6 +1,6 @@
 """Hand-frame files (`.jsonl`, one frame per line; interfaces.md) -> InputFrames.
 
-Limits: 64 MiB per file, 1 MiB per line. Each line is checked against engine/schemas.py's
+Limits: 64 MiB per file, 1 MiB per line. Each line is checked against engine/io/schemas.py's
 FrameSchema (types, sizes) before it becomes a frame. Errors name the file and line and say what
 is wrong. Blank lines are skipped. Times must increase.
 
@@ -15,8 +15,8 @@ from typing import Iterator
 
 import msgspec
 
-from buildingsketch.engine import schemas
-from buildingsketch.engine.atomic import checked_size
+from buildingsketch.engine.io import schemas
+from buildingsketch.engine.io.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
 MAX_FILE = 64 << 20

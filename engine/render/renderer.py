@@ -199,7 +199,7 @@ SHADOW_SIZE = 2048
 def block_vertex_data(mesh: Mesh, wall: str = "brick") -> np.ndarray:
     """Interleaved float32 (3F, 9): position, flat face normal, material colour (walls by `wall`).
     Colours are baked in so that every block, whatever its appearance, draws in one call."""
-    from buildingsketch.engine.export import flat_split
+    from buildingsketch.engine.io.export import flat_split
 
     pos, nrm = flat_split(mesh)
     pal = np.asarray(palette(wall), dtype=np.float32)[:, :3]
@@ -549,7 +549,7 @@ def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool
     """Render the engine's alive blocks to `render.png` (and `render_top.png`) in `out_dir`;
     returns the file names written. Raises RuntimeError when no EGL context can be made."""
     from buildingsketch.components import Transform
-    from buildingsketch.engine.atomic import write_atomic
+    from buildingsketch.engine.io.atomic import write_atomic
     from buildingsketch.engine.placement import placed_mesh
 
     r = Renderer(size)

@@ -30,7 +30,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from buildingsketch.engine.atomic import write_atomic
+from buildingsketch.engine.io.atomic import write_atomic
 from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.palette import DEFAULT_WALL, look, material_key, wall_kind
 

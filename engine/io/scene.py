@@ -3,7 +3,7 @@
 Written atomically (temp file, fsync, rename). Arrays are packed as [dtype, shape, bytes] and
 decoded with an allow-list of dtypes; nothing but plain msgpack types is ever constructed.
 Entity ids are renumbered on load (esper assigns them); references are remapped.
-Loading checks the document against engine/schemas.py's SceneDoc (types, ranges, sizes), every
+Loading checks the document against engine/io/schemas.py's SceneDoc (types, ranges, sizes), every
 array's shape, dtype and values, and every reference, before building anything.
 """
 from __future__ import annotations
@@ -17,9 +17,9 @@ import msgpack
 import msgspec
 import numpy as np
 
-from buildingsketch.engine import schemas
+from buildingsketch.engine.io import schemas
 from buildingsketch.components import Appearance, Hierarchy, Primitive, Rejection, Stroke, Transform
-from buildingsketch.engine.atomic import checked_size, write_atomic
+from buildingsketch.engine.io.atomic import checked_size, write_atomic
 from buildingsketch.engine.mesh import MATERIALS, Mesh
 
 FORMAT = "buildingsketch-scene"

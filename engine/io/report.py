@@ -8,7 +8,7 @@ import numpy as np
 import shapely
 
 from buildingsketch.components import Hierarchy, Transform
-from buildingsketch.engine.atomic import write_atomic
+from buildingsketch.engine.io.atomic import write_atomic
 from buildingsketch.engine.placement import placed_footprint, placed_levels, placed_mesh
 
 

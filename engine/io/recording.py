@@ -8,7 +8,7 @@
 The writer flushes at least once a second, so a crash loses at most the last second. A file
 without a footer is a truncated recording: it replays up to its last whole frame, with a warning.
 Reading has size limits and only ever builds plain msgpack types (no ext types, no objects);
-the header, each frame and the footer are checked against engine/schemas.py before use, and
+the header, each frame and the footer are checked against engine/io/schemas.py before use, and
 `open_recording` streams the frames to a replay one at a time.
 """
 from __future__ import annotations
@@ -21,8 +21,8 @@ from typing import Any, Iterator
 import msgpack
 import msgspec
 
-from buildingsketch.engine import schemas
-from buildingsketch.engine.atomic import checked_size
+from buildingsketch.engine.io import schemas
+from buildingsketch.engine.io.atomic import checked_size
 from buildingsketch.engine.input.frames import FrameError, InputFrame
 
 FORMAT = "buildingsketch-recording"
@@ -135,7 +135,7 @@ class RecordingStream:
     """An open recording whose frames are read while they are replayed, never all at once.
 
     The start record (format, version, header with its config) is checked on open, against
-    engine/schemas.py. `frames()` yields each valid frame once; `footer` and `warnings` are
+    engine/io/schemas.py. `frames()` yields each valid frame once; `footer` and `warnings` are
     complete when it is exhausted (a truncated or corrupt tail ends the frames with a warning,
     as a crash of the recorder leaves it)."""
 

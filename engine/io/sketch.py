@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 import msgspec
 import numpy as np
 
-from buildingsketch.engine import schemas
-from buildingsketch.engine.atomic import checked_size
+from buildingsketch.engine.io import schemas
+from buildingsketch.engine.io.atomic import checked_size
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.input.frames import InputFrame
 from buildingsketch.engine.input.handframes import InputFileError, read_handframes
-from buildingsketch.engine.recording import open_recording
+from buildingsketch.engine.io.recording import open_recording
 from buildingsketch.components import Primitive
 from buildingsketch.engine.world import Engine, library_versions
 
