@@ -210,7 +210,7 @@ def cmd_train(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from buildingsketch.engine import viewer
+    from buildingsketch.engine.apps import viewer
 
     try:
         out, n = viewer.write_view(args.path, args.out)
@@ -221,12 +221,11 @@ def cmd_view(args) -> int:
 
 
 def cmd_app(args) -> int:
+    import importlib
+
     name = args.command
-    try:
-        from buildingsketch.engine import apps
-    except ImportError:
-        raise CLIError(f"`buildingsketch {name}` is not implemented yet in this version") from None
-    return int(getattr(apps, f"run_{name}")(args) or 0)
+    app = importlib.import_module(f"buildingsketch.engine.apps.{name}")
+    return int(getattr(app, f"run_{name}")(args) or 0)
 
 
 def build_parser() -> argparse.ArgumentParser:

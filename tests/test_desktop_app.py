@@ -36,7 +36,8 @@ import json, sys, types
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 from conftest import ToyRecognizer, toy_generate, toy_template
-from buildingsketch.engine import apps, world
+from buildingsketch.engine import world
+from buildingsketch.engine.apps import desktop as apps
 from buildingsketch.engine.input.projection import Camera
 from buildingsketch.engine.plugin_api import BlockType, Registry
 

@@ -515,7 +515,7 @@ def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engin
     for Move, A for Undo; the presses are in the recording and undo hides the block."""
     from conftest import square
 
-    from buildingsketch.engine.apps import vr_step
+    from buildingsketch.engine.apps.vr import vr_step
     from buildingsketch.engine.io.recording import read_recording
 
     leap = fake_leap()

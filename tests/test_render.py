@@ -287,7 +287,7 @@ def test_block_pool_keeps_each_block_in_its_range():
 
 def test_panels_render_and_a_click_makes_a_press(make_engine):
     pytest.importorskip("imgui_bundle")
-    from buildingsketch.engine.ui_panels import Panels
+    from buildingsketch.engine.apps.panels import Panels
 
     eng = make_engine(generation_worker=False)
     r = offscreen.Renderer((640, 400), samples=0)

@@ -1,4 +1,4 @@
-"""`buildingsketch view` (engine/viewer.py, docs/viewer.md): the page is self-contained and lists
+"""`buildingsketch view` (engine/apps/viewer.py, docs/viewer.md): the page is self-contained and lists
 every block; the vendored three.js matches its checksums; bad input is one line and exit 2; and
 in a real headless Chromium (driven over the DevTools protocol on a pipe, stdlib only) the page
 loads without console errors, shows the model, and a click on a row or a block highlights it.
@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from buildingsketch.engine import cli, viewer
+from buildingsketch.engine import cli
+from buildingsketch.engine.apps import viewer
 
 ROOT = Path(__file__).resolve().parents[1]
 ASSETS = ROOT / "assets" / "viewer"

@@ -1,4 +1,5 @@
-"""The interactive apps: `buildingsketch desktop` (mouse, a window) and `buildingsketch vr`.
+"""The desktop app, `buildingsketch desktop` (mouse, keyboard, a window); `buildingsketch vr` is
+engine/apps/vr.py.
 
 Both are thin loops: a device adapter makes an InputFrame per tick (engine/input/desktop.py,
 engine/input/vr.py), the engine steps, the renderer (engine/render/renderer.py, attached to the engine
@@ -10,33 +11,11 @@ from __future__ import annotations
 
 import time
 
-from buildingsketch.engine.cli import CLIError
+from buildingsketch.engine.apps.common import WINDOW, end_session, glfw_window, open_engine
 
-WINDOW = (1280, 800)
 DESKTOP_HELP = ("panels: click | drag: draw | Enter: generate | Backspace: cancel | Ctrl+Z/Y: undo/redo | M/D: move/draw mode | "
                 "A: apply appearance to the selected block | "
                 "H/V/E/G: horizontal/vertical/extruded/geometry plane | [ ]: plane height")
-
-
-def _glfw_window(title: str, size=WINDOW, visible: bool = True):
-    try:
-        import glfw
-    except ImportError:
-        raise CLIError("the desktop app needs glfw: pip install glfw") from None
-    if not glfw.init():
-        raise CLIError("cannot open a window: no display (set DISPLAY, or run under Xvfb: "
-                       "xvfb-run -s '-screen 0 1280x800x24' buildingsketch desktop)")
-    glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
-    glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
-    glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
-    glfw.window_hint(glfw.VISIBLE, glfw.TRUE if visible else glfw.FALSE)
-    win = glfw.create_window(size[0], size[1], title, None, None)
-    if not win:
-        glfw.terminate()
-        raise CLIError("cannot create an OpenGL 3.3 window on this display")
-    glfw.make_context_current(win)
-    glfw.swap_interval(1)
-    return glfw, win
 
 
 def _key_name(glfw, key: int, mods: int) -> str | None:
@@ -83,11 +62,11 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
     from buildingsketch.engine.input.desktop import DesktopInput
     from buildingsketch.engine.input.projection import Camera
     from buildingsketch.engine.render.renderer import Renderer
-    from buildingsketch.engine.ui_panels import Panels, imgui_available
+    from buildingsketch.engine.apps.panels import Panels, imgui_available
 
-    eng = _open_engine(args)  # a bad --open scene fails here, with one line, before any window
+    eng = open_engine(args)  # a bad --open scene fails here, with one line, before any window
     try:
-        glfw, win = _glfw_window("buildingsketch")
+        glfw, win = glfw_window("buildingsketch")
     except BaseException:
         eng.close()
         raise
@@ -177,7 +156,7 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
                 break
     finally:
         signal.signal(signal.SIGTERM, old_term)
-        _end_session(eng, args)
+        end_session(eng, args)
         result = eng
         if panels is not None:
             panels.release()
@@ -188,128 +167,3 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
         print(f"{stop[0]}: session saved and closed")
     args.engine = result  # for tests: the engine after the session (closed by the caller)
     return 0
-
-
-def _open_engine(args):
-    from buildingsketch.engine import world
-
-    path = getattr(args, "open", None)
-    if not path:
-        return world.Engine()
-    from buildingsketch.engine.io.scene import load_scene
-
-    return load_scene(path)
-
-
-def _end_session(eng, args) -> None:
-    """Close the recording (footer digest), land what is in flight, save the scene if asked."""
-    if eng.recorder is not None:
-        eng.stop_recording()
-    eng.finish()
-    if getattr(args, "save", None):
-        from buildingsketch.engine.io.scene import save_scene
-
-        save_scene(eng, args.save)
-
-
-def run_vr(args, openvr_module=None, leap_module=None) -> int:
-    """The VR app: OpenVR head/controllers + Leap hands in, stereo frames to the compositor.
-    Written against pyopenvr's API; not run on hardware (none was available). Anything missing
-    or failing at start-up (either library, the runtime, the service) is one line, exit 2."""
-    from buildingsketch.engine.input.openvr_input import DeviceStartError
-    from buildingsketch.engine.input.vr import start_vr
-
-    eng = _open_engine(args)  # a bad --open scene fails first, before any device starts
-    try:
-        vr_in = start_vr(openvr_module, leap_module)  # OpenVR init (scene app) and the Leap connection
-    except DeviceStartError as e:
-        eng.close()
-        raise CLIError(str(e)) from None
-    return _vr_loop(args, eng, vr_in, vr_in.openvr.vr)  # pragma: no cover - needs a headset
-
-
-def vr_step(eng, vr_in, t: float, poses=None) -> None:
-    """One VR tick of input: devices -> InputFrame (presses from controller buttons and panel
-    pokes included, so they are recorded) -> engine. The grip toggles the engine's own mode.
-    Split out of the loop so tests drive it with fake OpenVR and Leap modules. With a renderer,
-    the eyes show the panel where it was poked this frame and the hands (display only)."""
-    from buildingsketch.engine.render.guides import Guides
-
-    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode)
-    if eng.renderer is not None:
-        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands), panel_hover=vr_in.panel_hover)
-    eng.step(frame)
-
-
-def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a headset
-    import moderngl
-    import numpy as np
-
-    from buildingsketch.engine.input.openvr_input import error_text, hmd34_to_matrix
-    from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.render.renderer import Renderer
-
-    try:
-        glfw, win = _glfw_window("buildingsketch VR", visible=False)  # only for a GL context
-    except BaseException:
-        vr_in.stop()
-        eng.close()
-        raise
-    try:
-        ctx = moderngl.create_context()
-        system = openvr.VRSystem()
-        w, h = system.getRecommendedRenderTargetSize()
-        renderer = Renderer((w, h), samples=4, ctx=ctx)
-        renderer.default_view = "camera"
-        # one texture per eye: the renderer draws each eye in turn and the result is copied out
-        eye_fbos = {eye: ctx.framebuffer(color_attachments=[ctx.texture((w, h), 4)])
-                    for eye in (openvr.Eye_Left, openvr.Eye_Right)}
-        compositor = openvr.VRCompositor()
-    except Exception as e:  # OpenVRError subclasses (empty str()), moderngl errors
-        vr_in.stop()
-        eng.close()
-        glfw.terminate()
-        raise CLIError(f"VR could not start: {error_text(e)}") from None
-    eng.renderer = renderer
-    vr_in.drawing_hand = eng.config.drawing_hand  # the other hand holds the panel
-    if getattr(args, "record", None):
-        eng.start_recording(args.record)
-    t0 = time.monotonic()
-    last_t = -1.0
-    try:
-        while not glfw.window_should_close(win):
-            poses = compositor.waitGetPoses()[0]  # blocks until the compositor wants a frame
-            t = max(time.monotonic() - t0, last_t + 1e-4)
-            last_t = t
-            head_m = hmd34_to_matrix(poses[openvr.k_unTrackedDeviceIndex_Hmd].mDeviceToAbsoluteTracking)
-            eye = openvr.Eye_Left
-            renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)
-            vr_step(eng, vr_in, t, poses)  # the render system draws the left eye
-            for eye, fbo in eye_fbos.items():
-                if eye != openvr.Eye_Left:
-                    renderer.camera = _eye_camera(system, openvr, eye, head_m, w, h, np, Camera)
-                    renderer.draw(eng)
-                ctx.copy_framebuffer(fbo, renderer._resolve)
-                tex = openvr.Texture_t()
-                tex.handle = fbo.color_attachments[0].glo
-                tex.eType = openvr.TextureType_OpenGL
-                tex.eColorSpace = openvr.ColorSpace_Gamma
-                compositor.submit(eye, tex)
-            glfw.poll_events()
-    except openvr.OpenVRError as e:  # the headset or SteamVR went away: the session is saved below
-        raise CLIError(f"VR session ended: {error_text(e)}") from None
-    finally:
-        vr_in.stop()
-        _end_session(eng, args)
-        eng.close()
-        glfw.terminate()
-    return 0
-
-
-def _eye_camera(system, openvr, eye, head_m, w, h, np, Camera):  # pragma: no cover - needs a headset
-    from buildingsketch.engine.input.openvr_input import hmd34_to_matrix
-
-    eye_m = hmd34_to_matrix(system.getEyeToHeadTransform(eye))
-    view = np.linalg.inv(head_m @ eye_m)
-    proj = np.array([[system.getProjectionMatrix(eye, 0.01, 50.0).m[i][j] for j in range(4)] for i in range(4)])
-    return Camera(view, proj, w, h)

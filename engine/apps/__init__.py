@@ -1,0 +1,1 @@
+"""The interactive apps (desktop, VR) and the browser viewer."""
