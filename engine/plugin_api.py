@@ -97,6 +97,11 @@ class BlockType:
     generate: GenerateFn
     fits_onto: tuple[str, ...] = ()  # block types it attaches to (e.g. roofs onto masses)
     description: str = ""
+    # Optional, for outline types: rng -> (strokes, int8 labels per point of strokes[0]: 0 corner,
+    # 1 line, 2 curve). Types that have one feed the outline segmenter's training and its figure,
+    # drawn in proportion to `segmentation_weight`.
+    outline_template: Callable | None = None
+    segmentation_weight: float = 1.0
     # filled in by discovery:
     provider: str = ""
     version: str = ""

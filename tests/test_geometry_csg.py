@@ -6,7 +6,9 @@ import pytest
 
 from meshchecks import assert_valid_mesh
 
-from buildingsketch.engine.geometry import csg, facade, fitting as ft, roofs, stairs
+from buildingsketch.engine.geometry import csg, facade, fitting as ft
+from buildingsketch.plugins.stairs import geometry as stairs
+from buildingsketch.plugins.roofs import geometry as roofs
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.mesh import MATERIALS
 

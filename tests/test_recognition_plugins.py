@@ -8,7 +8,7 @@ from buildingsketch.engine.plugin_api import BlockType, Registry, Rejected
 from buildingsketch.engine.recognition import Recognizer
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition.data import builtin_registry
-from buildingsketch.plugins._sketch import densify, position, sample, to_world
+from buildingsketch.engine.geometry.templates import densify, position, sample, to_world
 
 
 def _no_generate(ctx):

@@ -8,7 +8,7 @@ import pytest
 
 from buildingsketch.engine.recognition import Prediction, Recognizer, get_recognizer, recognize
 from buildingsketch.engine.recognition import augment as aug
-from buildingsketch.engine.recognition.data import BUILTIN_NAMES, builtin_registry, segmentation_sample
+from buildingsketch.engine.recognition.data import builtin_names, builtin_registry, segmentation_sample
 from buildingsketch.engine.recognition.runtime import model_dir
 
 
@@ -72,7 +72,7 @@ def test_heldout_small_sample(rec, reg):
 def test_recognize_default_registry_builtins():
     t = builtin_registry()["gable"]
     p = recognize(_sample(t, 5, "train"))
-    assert set(BUILTIN_NAMES) <= set(p.scores)
+    assert set(builtin_names()) <= set(p.scores)
     assert p.label == "gable"
 
 

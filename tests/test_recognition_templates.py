@@ -6,7 +6,9 @@ import pytest
 
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition import straw
-from buildingsketch.engine.recognition.data import BUILTIN_NAMES, _template_module, builtin_registry
+from buildingsketch.engine.recognition.data import builtin_names, builtin_registry
+
+BUILTIN_NAMES = builtin_names()
 
 
 @pytest.mark.parametrize("name", BUILTIN_NAMES)
@@ -45,10 +47,10 @@ def test_template_deterministic():
 
 
 def test_freeform_labels_aligned():
-    mod = _template_module("masses")
+    freeform_with_labels = builtin_registry()["freeform"].outline_template
     rng = np.random.default_rng(5)
     for _ in range(20):
-        strokes, lab = mod.freeform_with_labels(rng)
+        strokes, lab = freeform_with_labels(rng)
         assert lab.dtype == np.int8 and len(lab) == len(strokes[0])
         assert (lab == 0).any() and ((lab == 1) | (lab == 2)).any()
 
@@ -66,10 +68,10 @@ def test_augment_deterministic_and_sane():
 
 
 def test_straw_clean_freeform():
-    mod = _template_module("masses")
+    freeform_with_labels = builtin_registry()["freeform"].outline_template
     rng = np.random.default_rng(8)
     acc = []
     for _ in range(20):
-        strokes, lab = mod.freeform_with_labels(rng)
+        strokes, lab = freeform_with_labels(rng)
         acc.append((straw.segment(strokes[0]) == lab).mean())
     assert np.mean(acc) >= 0.8

@@ -152,13 +152,11 @@ def run(quick: bool = False) -> list[dict]:
                      "fraction"))
     # freeform outlines only: every facade segment right (corners in order within 2% of the
     # perimeter, every line / curve run of the right kind: evaluation.segments_right)
-    from buildingsketch.engine.recognition.data import _template_module
-
-    mod = _template_module("masses")
+    freeform_outline = reg["freeform"].outline_template
     rng_f = np.random.default_rng(90213)
     ff = []
     for _ in range(n_seg):
-        s, lab = mod.freeform_with_labels(rng_f)
+        s, lab = freeform_outline(rng_f)
         ff.append(aug.augment_labeled(s[0], lab, rng_f, "test"))
     rows.append(_row("segmentation: freeform outlines with every facade segment right",
                      np.mean([E.segments_right(rec.segment(p), lab) for p, lab in ff]), "fraction", ">= 0.8"))

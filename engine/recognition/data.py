@@ -1,69 +1,42 @@
 """Data sources for training, calibration, tests and benchmarks.
 
-Everything comes from the registered plug-ins' templates (`BlockType.template`), so a new block
-type brings its own data. `builtin_registry()` is the default registry when it has the built-ins;
-if the built-in plug-ins cannot be imported (e.g. a generator module is broken or missing) it
-falls back to their template modules alone, so recognition keeps working and can be trained.
+Everything comes from the registered plug-ins' templates (`BlockType.template`, and
+`BlockType.outline_template` for the outline segmenter), so a new block type brings its own data
+and the built-ins are found the way third-party types are: through the entry-point group.
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 
-from buildingsketch.engine.plugin_api import BlockType, Registry, Rejected, default_registry
+from buildingsketch.engine.plugin_api import BlockType, Registry, default_registry
 from buildingsketch.engine.recognition import augment as aug
-
-BUILTINS = {
-    "masses": ("mass", ("cuboid", "cylinder", "freeform")),
-    "roofs": ("roof", ("gable", "hip", "shed", "pyramid", "cone", "dome")),
-    "stairs": ("stairs", ("stairs",)),
-}
-BUILTIN_NAMES = tuple(sorted(n for _, names in BUILTINS.values() for n in names))
-
-
-def _template_module(pkg: str):
-    name = f"buildingsketch.plugins.{pkg}.templates"
-    if name in sys.modules:
-        return sys.modules[name]
-    try:
-        return importlib.import_module(name)
-    except Exception:
-        path = Path(__file__).resolve().parents[2] / "plugins" / pkg / "templates.py"
-        spec = importlib.util.spec_from_file_location(f"_bs_templates_{pkg}", path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        return mod
-
-
-def _no_generate(ctx):
-    raise Rejected("generator not available")
 
 
 def builtin_registry() -> Registry:
-    reg = default_registry()
-    if all(n in reg for n in BUILTIN_NAMES):
-        return reg
-    types = [t for t in reg]
-    for pkg, (cat, names) in BUILTINS.items():
-        mod = _template_module(pkg)
-        for n in names:
-            if n not in reg:
-                types.append(BlockType(n, cat, getattr(mod, n), _no_generate, provider="buildingsketch",
-                                       version="templates-only"))
-    return Registry(types)
+    """The discovered block types (the built-ins and any installed plug-ins)."""
+    return default_registry()
 
 
-def segmentation_sample(rng: np.random.Generator, level: str = "train"):
-    """One labelled top outline: (points float32 (N,3), labels int8 (N,)). 70% freeform, 15%
-    cuboid, 15% cylinder outlines, augmented (without hooks)."""
-    mod = _template_module("masses")
-    r = rng.random()
-    f = mod.freeform_with_labels if r < 0.7 else (mod.cuboid_with_labels if r < 0.85 else mod.cylinder_with_labels)
-    strokes, lab = f(rng)
+def builtin_names(reg: Registry | None = None) -> tuple[str, ...]:
+    """Names of the types this package itself provides (its own entry points), sorted."""
+    reg = builtin_registry() if reg is None else reg
+    return tuple(sorted(t.name for t in reg if t.provider == "buildingsketch"))
+
+
+def outline_types(reg: Registry | None = None) -> list[BlockType]:
+    reg = builtin_registry() if reg is None else reg
+    return [t for t in reg if t.outline_template is not None and t.segmentation_weight > 0]
+
+
+def segmentation_sample(rng: np.random.Generator, level: str = "train", reg: Registry | None = None):
+    """One labelled top outline: (points float32 (N,3), labels int8 (N,)), from the outline types
+    in proportion to their `segmentation_weight` (built-ins: 70% freeform, 15% cuboid, 15%
+    cylinder), augmented (without hooks)."""
+    types = sorted(outline_types(reg), key=lambda t: -t.segmentation_weight)
+    w = np.cumsum([t.segmentation_weight for t in types])
+    r = rng.random() * w[-1]
+    t = types[min(int(np.searchsorted(w, r, side="right")), len(types) - 1)]
+    strokes, lab = t.outline_template(rng)
     return aug.augment_labeled(strokes[0], lab, rng, level)
 
 

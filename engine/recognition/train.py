@@ -52,7 +52,7 @@ SEG_C = 48
 # ----------------------------------------------------------------------------- data
 def aux_family(seed: int):
     """A random shape family: fixed control shape, per-sample variation. -> f(rng) strokes."""
-    from buildingsketch.plugins._sketch import densify, sample
+    from buildingsketch.engine.geometry.templates import densify, sample
 
     r = np.random.default_rng(seed)
     n_strokes = int(r.choice([1, 2, 3], p=[0.6, 0.3, 0.1]))

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.plugins._sketch import (CORNER, CURVE, LINE, arclength, corner_labels, densify,
+from buildingsketch.engine.geometry.templates import (CORNER, CURVE, LINE, arclength, corner_labels, densify,
                                             downward_strokes, position, sample, yaw_matrix)
 
 

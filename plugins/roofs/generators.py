@@ -6,14 +6,16 @@ roof's base is that mass's top outline exactly (base_y = its top_y, parent = its
 profile is scaled to the mass (pitch kept). Otherwise the base comes from the strokes, and its
 bottom points are attracted to a nearby building top edge within a small threshold.
 Over a freeform mass every roof type uses the inset (hip-like) fallback of
-`buildingsketch.engine.geometry.roofs.inset_roof`.
+`buildingsketch.plugins.roofs.geometry.inset_roof`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.engine.geometry import csg, fitting, roofs as rb, strokes as sk
+from buildingsketch.engine.geometry import csg, fitting, strokes as sk
+from buildingsketch.plugins.roofs import geometry as rb
 from buildingsketch.engine.geometry import polygon as pg
+from buildingsketch.engine.geometry.blocks import top_outline
 from buildingsketch.engine.geometry.fitting import FitError
 from buildingsketch.engine.geometry.rejections import rejecting
 from buildingsketch.engine.plugin_api import GenerateContext, Generated, Rejected
@@ -123,35 +125,6 @@ def _profile(kind: str, strokes: list[np.ndarray]) -> dict:
 
 # --------------------------------------------------------------------------------------------
 # the masses around
-
-
-def _kabsch2(a, b):
-    ca, cb = a.mean(0), b.mean(0)
-    Hm = (a - ca).T @ (b - cb)
-    U, _, Vt = np.linalg.svd(Hm)
-    R = (U @ Vt).T
-    if np.linalg.det(R) < 0:
-        Vt[-1] *= -1
-        R = (U @ Vt).T
-    return R, cb - ca @ R.T
-
-
-def top_outline(b) -> np.ndarray:
-    """A block's top outline: params['top_outline'] moved like its footprint (blocks can be moved
-    and rotated after generation), else the footprint."""
-    fp = np.asarray(b.footprint, dtype=np.float64).reshape(-1, 2)
-    params = b.params or {}
-    tp, bp = params.get("top_outline"), params.get("base_outline")
-    if tp is None or bp is None:
-        return fp
-    tp = np.asarray(tp, dtype=np.float64).reshape(-1, 2)
-    bp = np.asarray(bp, dtype=np.float64).reshape(-1, 2)
-    if len(bp) != len(fp) or len(bp) < 3 or len(tp) < 3:
-        return fp
-    if np.allclose(bp, fp, atol=1e-9):
-        return tp
-    R, t = _kabsch2(bp, fp)
-    return tp @ R.T + t
 
 
 def _fit_target(ctx, kind, spec):

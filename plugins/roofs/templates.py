@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.plugins._sketch import arc_points, densify, position, sample, to_world
+from buildingsketch.engine.geometry.templates import arc_points, densify, position, sample, to_world
 
 
 def _frame(rng):

@@ -11,7 +11,8 @@ import numpy as np
 
 from buildingsketch.engine.geometry import csg, facade, strokes as sk
 from buildingsketch.engine.geometry import polygon as pg
-from buildingsketch.engine.geometry import stairs as st
+from buildingsketch.plugins.stairs import geometry as st
+from buildingsketch.engine.geometry.blocks import top_outline
 from buildingsketch.engine.geometry.rejections import rejecting
 from buildingsketch.engine.plugin_api import GenerateContext, Generated, Rejected
 
@@ -72,7 +73,6 @@ def _generate(ctx: GenerateContext) -> Generated:
     tp = blk.params.get("top_outline") if isinstance(blk.params, dict) else None
     if tp is not None:
         try:
-            from buildingsketch.plugins.roofs.generators import top_outline
             outl.append(top_outline(blk))
         except Exception:
             pass

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.plugins._sketch import densify, position, sample, to_world
+from buildingsketch.engine.geometry.templates import densify, position, sample, to_world
 
 
 def stairs(rng: np.random.Generator) -> list[np.ndarray]:

@@ -1,4 +1,4 @@
-"""Shared helpers for the built-in stroke templates (not a public API).
+"""Helpers for writing stroke templates (public: the built-in plug-ins use them, and so can yours).
 
 A template builds a *dense* ideal path (about 1 mm spacing) with the indices of its corners, then
 `sample` turns it into what a tracker would record: points at 90 Hz from a hand that moves fast
