@@ -140,9 +140,18 @@ def cmd_sketch(args) -> int:
 
 
 def cmd_export(args) -> int:
-    """model.glb and/or model.obj + model.mtl (docs/outputs.md) of a saved scene, or of a
-    recording replayed headless; nothing else is written."""
+    """model.glb, model.obj + model.mtl and/or model.ifc (docs/outputs.md) of a saved scene, or
+    of a recording replayed headless; nothing else is written."""
     from buildingsketch.engine.io import export
+
+    formats = list(dict.fromkeys(args.format or ("glb", "obj")))
+    if "ifc" in formats:  # the optional extra: say so before replaying or writing anything
+        from buildingsketch.engine.io import ifc
+
+        try:
+            ifc.require_ifcopenshell()
+        except ifc.IfcUnavailable as e:
+            raise CLIError(str(e)) from None
 
     src, res = args.file, None
     if src.endswith(".bsscene"):
@@ -160,10 +169,13 @@ def cmd_export(args) -> int:
         written = []
         try:
             os.makedirs(args.out, exist_ok=True)
-            for fmt in dict.fromkeys(args.format or ("glb", "obj")):
+            for fmt in formats:
                 if fmt == "glb":
                     export.write_glb(engine, os.path.join(args.out, "model.glb"))
                     written.append("model.glb")
+                elif fmt == "ifc":
+                    ifc.write_ifc(engine, os.path.join(args.out, "model.ifc"))
+                    written.append("model.ifc")
                 else:
                     export.write_obj(engine, os.path.join(args.out, "model.obj"))
                     written += ["model.obj", "model.mtl"]
@@ -245,10 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--render", action="store_true")
     p.set_defaults(fn=cmd_sketch)
-    p = sub.add_parser("export", help="write model.glb / model.obj of a .bsscene, or of a replayed .bsrec / .jsonl")
+    p = sub.add_parser("export", help="write model.glb / model.obj / model.ifc of a .bsscene, or of a replayed .bsrec / .jsonl")
     p.add_argument("file", metavar="SCENE_OR_RECORDING")
-    p.add_argument("--format", action="append", choices=("glb", "obj"),
-                   help="glb or obj (obj writes model.mtl too); repeat for both; default both")
+    p.add_argument("--format", action="append", choices=("glb", "obj", "ifc"),
+                   help="glb, obj (writes model.mtl too) or ifc (IFC 4, needs the 'ifc' extra); repeat for "
+                        "several; default glb and obj")
     p.add_argument("--out", required=True)
     p.set_defaults(fn=cmd_export)
     p = sub.add_parser("view", help="write a self-contained HTML page showing a model.glb (three.js) and its block list")
