@@ -509,56 +509,82 @@ def _mm(p):
     return tuple(float(c) * 1000.0 for c in p)
 
 
-def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engine, tmp_path):
-    """Through apps.vr_step (the VR loop's input tick) with fake OpenVR and Leap: pinch a square
-    with the right hand, poke Generate on the panel over the left palm, grip (left controller)
-    for Move, A for Undo; the presses are in the recording and undo hides the block."""
-    from conftest import square
+class _VRRig:
+    """A VR session through apps.vr.vr_step with fake OpenVR and Leap: a Leap on a desk at the
+    origin (device millimetres are workspace millimetres), the head in front, both controllers,
+    the left palm holding the panel; `tick` sends one frame of both hands."""
 
-    from buildingsketch.engine.apps.vr import vr_step
-    from buildingsketch.engine.io.recording import read_recording
+    def __init__(self, make_engine, tmp_path):
+        from buildingsketch.engine.apps.vr import vr_step
 
-    leap = fake_leap()
-    devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.6))},
-            {"cls": 2, "role": 1, "matrix": mat((-0.3, 1.0, 0.0))},
-            {"cls": 2, "role": 2, "matrix": mat((0.3, 1.0, 0.0))}]
-    vr = fake_openvr(devices=devs)
-    # a Leap on a desk at the origin, so device millimetres are workspace millimetres
-    vin = VRInput(OpenVRSource(vr), LeapSource(leap, mode="desktop", device_pose=[0, 0, 0, 0, 0, 0, 1]))
-    vin.start()
-    eng = make_engine()
-    rec = tmp_path / "vr.bsrec"
-    eng.start_recording(rec)
-    left_palm = (-0.25, 1.0, 0.0)
-    clock = [0.0]
+        self.vr_step = vr_step
+        self.leap = fake_leap()
+        self.devs = [{"cls": 1, "matrix": mat((0.0, 1.6, 0.6))},
+                     {"cls": 2, "role": 1, "matrix": mat((-0.3, 1.0, 0.0))},
+                     {"cls": 2, "role": 2, "matrix": mat((0.3, 1.0, 0.0))}]
+        self.vin = VRInput(OpenVRSource(fake_openvr(devices=self.devs)),
+                           LeapSource(self.leap, mode="desktop", device_pose=[0, 0, 0, 0, 0, 0, 1]))
+        self.vin.start()
+        self.eng = make_engine()
+        self.rec = tmp_path / "vr.bsrec"
+        self.eng.start_recording(self.rec)
+        self.left_palm = (-0.25, 1.0, 0.0)
+        self.t = 0.0
 
-    def tick(index_tip, gap=0.07, buttons=0):
+    def tick(self, index_tip, gap=0.07, buttons=0):
         """Both hands this frame: the right one at `index_tip`, thumb `gap` to its left."""
+        leap, left_palm = self.leap, self.left_palm
         tip = np.asarray(index_tip, dtype=float)
         thumb = tip - [gap, 0, 0]
         right = leap_hand(leap, "right", _mm(thumb), _mm(tip), palm=_mm(tip + [-gap / 2, 0.05, 0.06]))
         left = leap_hand(leap, "left", _mm(np.add(left_palm, (0.03, 0.05, -0.05))),
                          _mm(np.add(left_palm, (0.0, 0.09, -0.05))), palm=_mm(left_palm))
-        vin.leap.connection.emit(leap_event(leap, [right, left]))
-        devs[1]["pressed"] = buttons
-        clock[0] += 1 / 90
-        vr_step(eng, vin, clock[0])
+        self.vin.leap.connection.emit(leap_event(leap, [right, left]))
+        self.devs[1]["pressed"] = buttons
+        self.t += 1 / 90
+        self.vr_step(self.eng, self.vin, self.t)
 
+    def draw_square(self, cx=0.0):
+        from conftest import square
+
+        pts = square(cx=cx) + [0.005, 0, 0]  # the pinch point sits between the tips
+        for _ in range(3):
+            self.tick(pts[0], gap=0.07)
+        for p in pts:
+            self.tick(p, gap=0.01)
+        for _ in range(3):
+            self.tick(pts[-1], gap=0.07)
+
+    def poke(self, name):
+        """In from 5 cm in front of the button, 2 cm through, back out."""
+        u0, v0, u1, v1 = vr_panel.button_rects()[name]
+        for d in list(np.linspace(0.05, -0.02, 8)) + list(np.linspace(-0.02, 0.05, 6)):
+            self.tick(self.vin.panel.world((u0 + u1) / 2, (v0 + v1) / 2, d))
+
+    def idle(self, n=12):  # a block lands generation_latency_frames after its press
+        for _ in range(n):
+            self.tick((0.3, 0.6, 0.2))
+
+    def finish(self):
+        from buildingsketch.engine.io.recording import read_recording
+
+        self.eng.stop_recording()
+        self.vin.stop()
+        return read_recording(self.rec).frames
+
+
+def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engine, tmp_path):
+    """Through apps.vr.vr_step (the VR loop's input tick) with fake OpenVR and Leap: pinch a square
+    with the right hand, poke Generate on the panel over the left palm, grip (left controller)
+    for Move, A for Undo; the presses are in the recording and undo hides the block."""
+    rig = _VRRig(make_engine, tmp_path)
+    eng, tick = rig.eng, rig.tick
     # 1. pinch a square (index and thumb 1 cm apart around each point), open in between
-    pts = square() + [0.005, 0, 0]  # the pinch point sits between the tips
-    for _ in range(3):
-        tick(pts[0], gap=0.07)
-    for p in pts:
-        tick(p, gap=0.01)
-    for _ in range(3):
-        tick(pts[-1], gap=0.07)
+    rig.draw_square()
     assert len(eng.strokes(states=("done",))) == 1 and eng.blocks() == []
-    # 2. poke Generate on the panel: in from 5 cm in front, 2 cm through, back out
-    u0, v0, u1, v1 = vr_panel.button_rects()["generate"]
-    for d in list(np.linspace(0.05, -0.02, 8)) + list(np.linspace(-0.02, 0.05, 6)):
-        tick(vin.panel.world((u0 + u1) / 2, (v0 + v1) / 2, d))
-    for _ in range(12):  # the block lands generation_latency_frames after the press
-        tick((0.3, 0.6, 0.2))
+    # 2. poke Generate on the panel
+    rig.poke("generate")
+    rig.idle()
     ((block, prim),) = eng.blocks()
     assert prim.block_type == "toybox" and prim.top_y == pytest.approx(0.3, abs=1e-3)
     # 3. grip on the left controller: Move mode; 4. A: undo
@@ -566,12 +592,69 @@ def test_vr_whole_session_draw_generate_move_undo_through_the_vr_loop(make_engin
         tick((0.3, 0.6, 0.2), buttons=bits)
     assert eng.session.mode == "move"
     assert eng.blocks() == [] and not eng.blocks(alive_only=False)[0][1].alive
-    eng.stop_recording()
-    vin.stop()
-    frames = read_recording(rec).frames
+    frames = rig.finish()
     assert [f.press for f in frames if f.press] == ["generate", "move", "undo"]
     assert all(f.head is not None and len(f.hands) == 2 and len(f.controllers) == 2 for f in frames)
     # a replay takes the presses from the frames: same result, without any device
     again = make_engine()
     again.run(frames)
     assert again.digest() == eng.digest() and again.session.mode == "move" and again.blocks() == []
+
+
+def test_vr_appearance_panel_pokes_restyle_the_block_undoably(make_engine, tmp_path):
+    """The appearance rows of the VR panel, poked as a user would: wall material, two floor-height
+    steps, Apply. The changes and the apply press are in the recorded frames; the block is
+    restyled as one undoable command (A undoes it); a replay gives the same digest."""
+    rig = _VRRig(make_engine, tmp_path)
+    eng = rig.eng
+    rig.draw_square()
+    rig.poke("generate")
+    rig.idle()
+    ((block, prim),) = eng.blocks()
+    assert prim.appearance.wall == "brick" and prim.appearance.floor_height == pytest.approx(3.0)
+    for name in ("wall:wood", "floor:+", "floor:+", "window:arched"):
+        rig.poke(name)
+    assert eng.session.appearance.as_dict() == {"floor_height": 4.0, "window": "arched", "wall": "wood"}
+    assert prim.appearance.wall == "brick"  # nothing restyled before Apply
+    rig.poke("apply")
+    rig.idle()
+    ((same, prim),) = eng.blocks()
+    assert same == block and prim.appearance.as_dict() == {"floor_height": 4.0, "window": "arched", "wall": "wood"}
+    restyled = eng.digest()
+    for bits in (1 << 7, 0, 0):  # A on the left controller: undo the restyle, not the block
+        rig.tick((0.3, 0.6, 0.2), buttons=bits)
+    ((same, prim),) = eng.blocks()
+    assert same == block and prim.appearance.wall == "brick"
+    frames = rig.finish()
+    assert [f.press for f in frames if f.press] == ["generate", "apply", "undo"]
+    assert [f.appearance for f in frames if f.appearance] == [
+        {"wall": "wood"}, {"floor_height": 3.5}, {"floor_height": 4.0}, {"window": "arched"}]
+    again = make_engine()
+    again.run(frames)
+    assert again.digest() == eng.digest() != restyled
+
+
+def test_vr_apply_targets_the_block_last_grabbed(make_engine, tmp_path):
+    """Two blocks; the first is moved (as the Move widgets do); Apply then restyles that one, not
+    the newest, and the apply frame names it as its target."""
+    from buildingsketch.engine.actions import move_block
+    from buildingsketch.engine.apps.vr import vr_selection
+
+    rig = _VRRig(make_engine, tmp_path)
+    eng = rig.eng
+    for cx in (-0.15, 0.15):
+        rig.draw_square(cx)
+        rig.poke("generate")
+        rig.idle()
+    (first, _), (second, _) = eng.blocks()
+    assert vr_selection(eng) is None  # nothing grabbed yet: Apply takes the newest
+    move_block(eng, first, by=(0.0, 0.0, 0.05))
+    rig.idle(3)
+    assert vr_selection(eng) == first
+    rig.poke("wall:glass")
+    rig.poke("apply")
+    rig.idle()
+    looks = {e: p.appearance.wall for e, p in eng.blocks()}
+    assert looks == {first: "glass", second: "brick"}
+    frames = rig.finish()
+    assert [f.target for f in frames if f.press == "apply"] == [first]

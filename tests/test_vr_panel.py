@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from buildingsketch.engine.input.vr_buttons import ButtonMapper
-from buildingsketch.engine.input.vr_panel import (ABOVE_PALM, RELEASE, PanelPoker, button_at, button_rects,
-                                                  panel_frame)
+from buildingsketch.engine.input.vr_panel import (ABOVE_PALM, RELEASE, PanelPoker, button_at, button_rects, label,
+                                                  panel_frame, poke_action)
 
 PALM = (0.2, 1.0, -0.3)
 HEAD = (0.2, 1.6, 0.3)  # straight in front of the panel (+z), so panel u = x, v = y, d = z
@@ -40,11 +40,31 @@ def test_panel_faces_the_head_above_the_palm():
 
 def test_buttons_are_a_few_cm_and_do_not_overlap():
     rects = button_rects()
-    assert set(rects) == {"draw", "generate", "move", "cancel", "undo", "redo"}
+    assert set(rects) == {"draw", "generate", "move", "cancel", "undo", "redo", "apply", "floor:-", "floor:+",
+                          "wall:brick", "wall:concrete", "wall:stucco", "wall:glass", "wall:wood",
+                          "window:rect", "window:arched", "window:ribbon", "window:none"}
     for name, (u0, v0, u1, v1) in rects.items():
         assert 0.02 <= u1 - u0 <= 0.06 and 0.02 <= v1 - v0 <= 0.06
         assert button_at(*centre(name)) == name
+    names = list(rects)
+    for i, a in enumerate(names):  # at least a few millimetres between any two buttons
+        for b in names[i + 1:]:
+            (a0, b0, a1, b1), (c0, d0, c1, d1) = rects[a], rects[b]
+            assert max(c0 - a1, a0 - c1, d0 - b1, b0 - d1) >= 0.005, (a, b)
     assert button_at(0.5, 0.0) is None
+    # the panel's bottom row stays clear of the palm holding it
+    assert min(r[1] for r in rects.values()) + ABOVE_PALM >= 0.04
+
+
+def test_poke_actions_and_labels():
+    assert poke_action("generate", 3.0) == ("generate", None) and poke_action("apply", 3.0) == ("apply", None)
+    assert poke_action("wall:glass", 3.0) == (None, {"wall": "glass"})
+    assert poke_action("window:none", 3.0) == (None, {"window": "none"})
+    assert poke_action("floor:+", 3.0) == (None, {"floor_height": 3.5})
+    assert poke_action("floor:-", 2.2) == (None, {"floor_height": 2.0})  # clamped at FLOOR_MIN
+    assert poke_action("floor:+", 7.9) == (None, {"floor_height": 8.0})
+    assert [label(n) for n in ("undo", "wall:concrete", "floor:-", "floor:+", "apply")] == [
+        "undo", "concrete", "floor-", "floor+", "apply"]
 
 
 def test_a_poke_through_a_button_presses_it_once():
@@ -155,7 +175,7 @@ def _mask(img, rgba, tol=12):
 def test_eye_render_shows_the_panel_its_labels_and_the_hands():
     from buildingsketch.engine.input.frames import Hand
     from buildingsketch.engine.input.projection import Camera
-    from buildingsketch.engine.render.guides import (BUTTON_RGBA, HAND_RGBA, HOVER_RGBA, LABEL_RGBA, PANEL_RGBA,
+    from buildingsketch.engine.render.guides import (BUTTON_RGBA, CHOSEN_RGBA, HAND_RGBA, HOVER_RGBA, LABEL_RGBA, PANEL_RGBA,
                                                      Guides)
 
     offscreen = _offscreen()
@@ -194,6 +214,13 @@ def test_eye_render_shows_the_panel_its_labels_and_the_hands():
         for name, (u0b, v0b, u1b, v1b) in rects.items():
             y, x = px((u0b + u1b) / 2, v0b + 0.004)
             assert _mask(hov, HOVER_RGBA)[y, x] == (name == "move"), name
+        # the appearance now chosen is marked, so the user sees what Apply will give
+        r.guides = Guides(panel=f, panel_chosen=("wall:stucco", "window:arched"))
+        r.draw(None)
+        cho = r.read_image()
+        for name, (u0b, v0b, u1b, v1b) in rects.items():
+            y, x = px((u0b + u1b) / 2, v0b + 0.004)
+            assert _mask(cho, CHOSEN_RGBA)[y, x] == (name in ("wall:stucco", "window:arched")), name
         x, y = r.camera.to_pixel(tip)
         assert _mask(img, HAND_RGBA)[int(y) - 2:int(y) + 3, int(x) - 2:int(x) + 3].any()
         assert not _mask(plain, HAND_RGBA).any()

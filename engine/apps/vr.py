@@ -26,6 +26,19 @@ def run_vr(args, openvr_module=None, leap_module=None) -> int:
     return _vr_loop(args, eng, vr_in, vr_in.openvr.vr)  # pragma: no cover - needs a headset
 
 
+def vr_selection(eng) -> int | None:
+    """The block Apply restyles in VR: the one last grabbed with the Move widgets (the first of
+    the newest move gesture's subtree) while it is alive, else None (the newest block)."""
+    from buildingsketch.engine.commands import MoveBlocks
+
+    alive = {e for e, _ in eng.blocks()}
+    for cmd in reversed(eng.commands.done):
+        if isinstance(cmd, MoveBlocks) and cmd.before:
+            grabbed = next(iter(cmd.before))
+            return grabbed if grabbed in alive else None
+    return None
+
+
 def vr_step(eng, vr_in, t: float, poses=None) -> None:
     """One VR tick of input: devices -> InputFrame (presses from controller buttons and panel
     pokes included, so they are recorded) -> engine. The grip toggles the engine's own mode.
@@ -33,9 +46,12 @@ def vr_step(eng, vr_in, t: float, poses=None) -> None:
     the eyes show the panel where it was poked this frame and the hands (display only)."""
     from buildingsketch.engine.render.guides import Guides
 
-    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode)
+    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode, current_appearance=eng.session.appearance.as_dict(),
+                        target=vr_selection(eng))
     if eng.renderer is not None:
-        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands), panel_hover=vr_in.panel_hover)
+        a = eng.session.appearance
+        eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands), panel_hover=vr_in.panel_hover,
+                                     panel_chosen=(f"wall:{a.wall}", f"window:{a.window}"))
     eng.step(frame)
 
 

@@ -18,7 +18,7 @@ from buildingsketch.engine.input.openvr_input import INSTALL_HINT as OPENVR_HINT
 from buildingsketch.engine.input.openvr_input import (DeviceStartError, OpenVRSource, error_text, load_openvr,
                                                       quiet_stderr)
 from buildingsketch.engine.input.vr_buttons import ButtonMapper
-from buildingsketch.engine.input.vr_panel import PanelPoker, panel_frame
+from buildingsketch.engine.input.vr_panel import PanelPoker, panel_frame, poke_action
 
 # a pointer this close to a pinch (the pinch detector's release gap), or with the trigger this far
 # in (its trigger release), is drawing and does not poke the panel
@@ -88,7 +88,9 @@ class VRInput:
         self.panel = None  # this frame's PanelFrame (None: nothing to hold it), for drawing it
         self.panel_hover = None  # the button a fingertip is about to poke, for drawing it
         self.mode = "draw"  # last mode pressed here; the app passes the engine's own to frame()
-        self._queue: deque[str] = deque()  # presses waiting: a frame carries one
+        # (press, appearance change) waiting: a frame carries one of each
+        self._queue: deque[tuple[str | None, dict | None]] = deque()
+        self.floor_height = 3.0  # the session's, as the app last passed it (floor-/floor+ step from it)
 
     def start(self) -> None:
         """Both devices running, or DeviceStartError (one line) with neither left running."""
@@ -106,23 +108,32 @@ class VRInput:
         self.openvr.stop()
 
     def frame(self, t: float, press: str | None = None, poses=None, appearance=None,
-              mode: str | None = None) -> InputFrame:
+              mode: str | None = None, current_appearance: dict | None = None, target: int | None = None) -> InputFrame:
         """`press`: one from elsewhere (goes first); `mode`: the engine's current mode, which
-        the grip toggle flips (without it, the last mode pressed here)."""
+        the grip toggle flips (without it, the last mode pressed here); `current_appearance`: the
+        session's, for the floor-height steps; `target`: the block an apply press restyles
+        (None: the newest). Poked appearance buttons become the frame's `appearance` change."""
         head, controllers = self.openvr.poll(poses)
         hands = self.leap.poll(t, head) if self.leap is not None else []
         mode = mode or self.mode
+        if current_appearance and "floor_height" in current_appearance:
+            self.floor_height = float(current_appearance["floor_height"])
         if press is not None:
-            self._queue.append(press)
+            self._queue.append((press, None))
         self.buttons.drawing_hand = self.drawing_hand
-        self._queue.extend(self.buttons.update(controllers, mode))
+        self._queue.extend((p, None) for p in self.buttons.update(controllers, mode))
         poked = self._poke(head, hands, controllers)
         if poked is not None:
-            self._queue.append(poked)
-        out = self._queue.popleft() if self._queue else None
+            self._queue.append(poke_action(poked, self.floor_height))
+        out, change = self._queue.popleft() if self._queue else (None, None)
         if out in ("draw", "move"):
             self.mode = out
-        return InputFrame(t=t, hands=hands, press=out, head=head, controllers=controllers, appearance=appearance)
+        if change and "floor_height" in change:
+            self.floor_height = change["floor_height"]  # a second step before the engine saw the first
+        if change:
+            appearance = {**(appearance or {}), **change}
+        return InputFrame(t=t, hands=hands, press=out, head=head, controllers=controllers, appearance=appearance,
+                          target=target if out == "apply" else None)
 
     def _poke(self, head, hands, controllers) -> str | None:
         """The panel by the other hand's palm (else the other controller), poked by the drawing

@@ -6,9 +6,14 @@ when no hands are tracked) and faces the head, so it stays readable however the 
 `right` and `up` span the panel (up is world +y), `normal` points from the panel towards the
 head; a point's panel coordinates are (u, v, d) with d > 0 in front.
 
-Buttons are a 3 x 2 grid of BUTTON_W x BUTTON_H rectangles (a few cm, fingertip sized):
+Buttons are BUTTON_H high, in rows that all span the width of three BUTTON_W buttons (a few
+cm, fingertip sized). The basic panel (the paper's Fig. 2c) on top, the appearance panel below it:
     draw     generate  move
     cancel   undo      redo
+    brick  concrete  stucco  glass  wood        (wall material: wall:<name>)
+    rect   arched    ribbon  none               (window type: window:<name>)
+    floor-   floor+    apply                    (floor height -/+ FLOOR_STEP m; apply to the block)
+Basic buttons and apply are presses; the others are appearance changes (`poke_action`).
 A poke is the drawing hand's index fingertip (or the drawing controller) crossing the plane
 from the front (d > 0 on the previous frame, d <= 0 now) inside a button's rectangle. After a
 poke the panel is disarmed until the fingertip is back RELEASE in front, so a finger held
@@ -18,12 +23,21 @@ nothing; a crossing outside every rectangle presses nothing.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import get_args
 
 import numpy as np
 
-LAYOUT = (("draw", "generate", "move"), ("cancel", "undo", "redo"))
+from buildingsketch.engine.io.schemas import WINDOWS
+from buildingsketch.engine.palette import WALL_LOOKS
+
+BASIC = (("draw", "generate", "move"), ("cancel", "undo", "redo"))
+APPEARANCE = (tuple(f"wall:{w}" for w in WALL_LOOKS), tuple(f"window:{w}" for w in get_args(WINDOWS)),
+              ("floor:-", "floor:+", "apply"))
+LAYOUT = BASIC + APPEARANCE
 BUTTON_W, BUTTON_H, GAP = 0.04, 0.03, 0.006  # metres
-ABOVE_PALM = 0.10  # panel centre above the palm: clear of the fingers that hold it up
+SECTION_GAP = 0.012  # between the basic and the appearance rows
+FLOOR_STEP, FLOOR_MIN, FLOOR_MAX = 0.5, 2.0, 8.0  # metres, real-world
+ABOVE_PALM = 0.15  # panel centre above the palm: its bottom row clear of the fingers that hold it up
 RELEASE = 0.015  # back this far in front before the next poke can press
 MAX_JUMP = 0.10  # a fingertip moving further in one frame is a tracking jump, not a poke
 HOVER = 0.03  # a fingertip this close in front highlights the button it would press
@@ -57,16 +71,38 @@ def panel_frame(anchor, head_position) -> PanelFrame:
 
 
 def button_rects() -> dict[str, tuple[float, float, float, float]]:
-    """name -> (u0, v0, u1, v1) in panel coordinates, the grid centred on the panel centre."""
-    rows, cols = len(LAYOUT), len(LAYOUT[0])
-    width, height = cols * BUTTON_W + (cols - 1) * GAP, rows * BUTTON_H + (rows - 1) * GAP
+    """name -> (u0, v0, u1, v1) in panel coordinates, the rows centred on the panel centre."""
+    width = 3 * BUTTON_W + 2 * GAP
+    height = len(LAYOUT) * BUTTON_H + (len(LAYOUT) - 1) * GAP + SECTION_GAP
     out = {}
+    v1 = height / 2
     for r, row in enumerate(LAYOUT):
+        if r == len(BASIC):
+            v1 -= SECTION_GAP
+        w = (width - (len(row) - 1) * GAP) / len(row)
         for c, name in enumerate(row):
-            u0 = -width / 2 + c * (BUTTON_W + GAP)
-            v1 = height / 2 - r * (BUTTON_H + GAP)
-            out[name] = (u0, v1 - BUTTON_H, u0 + BUTTON_W, v1)
+            u0 = -width / 2 + c * (w + GAP)
+            out[name] = (u0, v1 - BUTTON_H, u0 + w, v1)
+        v1 -= BUTTON_H + GAP
     return out
+
+
+def label(name: str) -> str:
+    """What a button says: wall:brick -> brick, floor:+ -> floor+."""
+    kind, _, value = name.partition(":")
+    return (kind + value) if kind == "floor" else (value or kind)
+
+
+def poke_action(name: str, floor_height: float) -> tuple[str | None, dict | None]:
+    """A poked button -> (press, appearance change) for the InputFrame; `floor_height` is the
+    current one, so floor-/floor+ step from it."""
+    kind, _, value = name.partition(":")
+    if kind == "wall" or kind == "window":
+        return None, {kind: value}
+    if kind == "floor":
+        step = FLOOR_STEP if value == "+" else -FLOOR_STEP
+        return None, {"floor_height": float(min(max(float(floor_height) + step, FLOOR_MIN), FLOOR_MAX))}
+    return name, None
 
 
 def button_at(u: float, v: float) -> str | None:

@@ -25,6 +25,7 @@ PANEL_RGBA = (0.16, 0.18, 0.24, 1.0)  # VR panel backing, dark so the buttons st
 BUTTON_RGBA = (0.86, 0.88, 0.92, 1.0)
 LABEL_RGBA = (0.05, 0.07, 0.12, 1.0)
 HOVER_RGBA = (0.98, 0.80, 0.10, 1.0)  # the button under a fingertip about to poke it
+CHOSEN_RGBA = (0.55, 0.78, 0.95, 1.0)  # the wall material and window type now chosen
 HAND_RGBA = (0.95, 0.62, 0.42, 1.0)  # VR fingertips and palms
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
@@ -44,6 +45,7 @@ class Guides:
     panel: object | None = None  # VR: an engine.input.vr_panel.PanelFrame (buttons drawn on it)
     hands: list = field(default_factory=list)  # VR: the frame's Hands (tips and palm marked)
     panel_hover: str | None = None  # VR: the button a fingertip is about to poke (highlighted)
+    panel_chosen: tuple = ()  # VR: the appearance buttons now in force (e.g. "wall:brick")
     extra: dict = field(default_factory=dict)
 
 
@@ -226,7 +228,13 @@ _FONT = {"A": ("010", "101", "111", "101", "101"), "C": ("011", "100", "100", "1
          "M": ("101", "111", "111", "101", "101"), "N": ("101", "111", "111", "111", "101"),
          "O": ("010", "101", "101", "101", "010"), "R": ("110", "101", "110", "101", "101"),
          "T": ("111", "010", "010", "010", "010"), "U": ("101", "101", "101", "101", "111"),
-         "V": ("101", "101", "101", "101", "010"), "W": ("101", "101", "111", "111", "101")}
+         "V": ("101", "101", "101", "101", "010"), "W": ("101", "101", "111", "111", "101"),
+         # for the appearance rows (wall materials, window types, floor-/floor+)
+         "B": ("110", "101", "110", "101", "110"), "F": ("111", "100", "110", "100", "100"),
+         "H": ("101", "101", "111", "101", "101"), "I": ("111", "010", "010", "010", "111"),
+         "K": ("101", "101", "110", "101", "101"), "P": ("110", "101", "110", "100", "100"),
+         "S": ("011", "100", "010", "001", "110"), "Y": ("101", "101", "010", "010", "010"),
+         "+": ("000", "010", "111", "010", "000"), "-": ("000", "000", "111", "000", "000")}
 
 
 def _quad(panel, u0, v0, u1, v1, d) -> np.ndarray:
@@ -250,20 +258,21 @@ def _label(panel, text: str, u: float, v: float, width: float, d: float) -> np.n
     return np.concatenate(quads) if quads else np.zeros((0, 3), dtype=np.float32)
 
 
-def panel_rows(panel, hover: str | None = None) -> np.ndarray:
+def panel_rows(panel, hover: str | None = None, chosen=()) -> np.ndarray:
     """The VR panel: a dark backing, a light quad per button, its label on top (each a
     millimetre in front of the last, so depth testing keeps them in order)."""
     if panel is None:
         return np.zeros((0, 7), dtype=np.float32)
-    from buildingsketch.engine.input.vr_panel import button_rects
+    from buildingsketch.engine.input.vr_panel import button_rects, label
 
     rects = button_rects()
     lo = np.min([r[:2] for r in rects.values()], axis=0) - 0.006
     hi = np.max([r[2:] for r in rects.values()], axis=0) + 0.006
     out = [_rows(_quad(panel, lo[0], lo[1], hi[0], hi[1], -0.002), PANEL_RGBA)]
     for name, (u0, v0, u1, v1) in rects.items():
-        out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), HOVER_RGBA if name == hover else BUTTON_RGBA))
-        out.append(_rows(_label(panel, name, (u0 + u1) / 2, (v0 + v1) / 2, (u1 - u0) * 0.85, 0.001), LABEL_RGBA))
+        rgba = HOVER_RGBA if name == hover else (CHOSEN_RGBA if name in chosen else BUTTON_RGBA)
+        out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), rgba))
+        out.append(_rows(_label(panel, label(name), (u0 + u1) / 2, (v0 + v1) / 2, (u1 - u0) * 0.85, 0.001), LABEL_RGBA))
     return np.concatenate(out, axis=0)
 
 
@@ -299,7 +308,7 @@ def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
     if g.cursor is not None:
         solid.append(_rows(marker(g.cursor, 0.006 if g.pen_down else 0.009), CURSOR_RGBA))
     if g.panel is not None:
-        solid.append(panel_rows(g.panel, g.panel_hover))
+        solid.append(panel_rows(g.panel, g.panel_hover, g.panel_chosen))
     if g.hands:
         solid.append(hand_rows(g.hands))
     cat = lambda xs: np.concatenate(xs, axis=0) if xs else empty  # noqa: E731
