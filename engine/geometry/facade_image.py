@@ -1,0 +1,479 @@
+"""Shapes found in a photo or scan of a facade sketch, as the CSG paper's Algorithm 1 finds them.
+
+    load -> Gaussian blur -> grayscale -> Canny -> morphological closing -> contours (a tree)
+         -> polygon approximation (cv2.approxPolyDP) -> triangle | rect | circle | custom
+         -> door when the bottom edge is within 5% of the facade height of its bottom, else window
+
+`detect_shapes(image)` returns one dict per opening:
+
+    {"shape": "rect" | "triangle" | "circle" | "custom", "kind": "window" | "door",
+     "outline": [[u, v], ...]}     # counter-clockwise, u left -> right, v bottom -> top, in [0, 1]
+
+What the paper leaves open, decided here:
+- A pen line has two edges, so Canny gives every stroke an inner and an outer contour (four when
+  the line is thicker than the closing kernel). Contours nested within a line width of each other
+  are one stroke; the opening is the region the stroke encloses, grown by half the line width, so
+  outlines follow the middle of the drawn line and overshooting corners do not count.
+- The facade itself: a closed outline spanning at least half the image each way that holds other
+  shapes is the facade, not an opening. u, v are then measured in it (its four corners are mapped
+  to the unit square, which undoes a photo's slant or a scan's slight turn) and regions it closes
+  with another stroke (a door standing on its bottom edge) are openings. Without one, the image
+  is the facade.
+- Lines inside an opening (glazing bars, panes) are details of that opening, not openings.
+- Open strokes (a ground line, hatching), specks, and regions under 2% of the facade's smaller
+  side are ignored.
+- Rectangles are beautified (minimum-area rectangle, squared to the axes when within 10 degrees),
+  circles become a 48-gon of the same area; triangles and custom polygons keep the approximated
+  corners.
+
+OpenCV (opencv-python-headless, the optional `facade` extra) is imported when first needed.
+Bad input raises FacadeImageError with a one-line message.
+"""
+from __future__ import annotations
+
+import io
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+MAX_FILE_BYTES = 64 << 20
+MAX_PIXELS = 50_000_000  # a decompression bomb is refused before it is decoded
+WORK_SIZE = 1600  # longer images are reduced to this many pixels on their longest side first
+DOOR_BAND = 0.05  # the CSG paper: bottom edge below 5% of the image height -> door
+MIN_SIZE = 0.02  # of the facade's smaller side
+SQUARE_DEG = 10.0  # a rectangle turned less than this is squared to the axes
+CIRCLE_POINTS = 48
+
+
+class FacadeImageError(ValueError):
+    """A one-line reason why an image could not be read as a facade sketch."""
+
+
+def _cv2():
+    try:
+        import cv2
+    except ImportError:
+        raise FacadeImageError("facade images need OpenCV: pip install 'buildingsketch[facade]' "
+                               "(or opencv-python-headless)") from None
+    return cv2
+
+
+# -- loading ------------------------------------------------------------------------------------
+def load_image(image) -> np.ndarray:
+    """An (H, W, 3) uint8 array (BGR, as OpenCV uses) from a path or an array. Arrays may be
+    (H, W) grey, or (H, W, 3) / (H, W, 4) RGB(A) as PIL and imageio give them, uint8, uint16,
+    bool or float in [0, 1]; transparent pixels count as white paper."""
+    cv2 = _cv2()
+    if isinstance(image, (str, bytes, os.PathLike)):
+        return _load_file(os.fsdecode(image) if isinstance(image, bytes) else os.fspath(image))
+    what = "image array"
+    try:
+        a = np.asarray(image)
+    except Exception as e:
+        raise FacadeImageError(f"{what}: not an array ({type(e).__name__})") from None
+    if a.ndim == 3 and a.shape[2] == 1:
+        a = a[:, :, 0]
+    if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (3, 4)):
+        raise FacadeImageError(f"{what}: shape {a.shape} is not (H, W), (H, W, 3) or (H, W, 4)")
+    if a.size == 0:
+        raise FacadeImageError(f"{what}: empty ({a.shape[0]}x{a.shape[1]} pixels)")
+    if a.dtype == bool:
+        a = a.astype(np.uint8) * 255
+    elif a.dtype.kind == "f":
+        if not np.isfinite(a).all():
+            raise FacadeImageError(f"{what}: has NaN or infinite values")
+        a = np.clip(a * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    elif a.dtype == np.uint16:
+        a = (a >> 8).astype(np.uint8)
+    elif a.dtype != np.uint8:
+        if a.dtype.kind not in "iu":
+            raise FacadeImageError(f"{what}: dtype {a.dtype} is not a pixel type")
+        a = np.clip(a, 0, 255).astype(np.uint8)
+    if a.ndim == 2:
+        return cv2.cvtColor(np.ascontiguousarray(a), cv2.COLOR_GRAY2BGR)
+    if a.shape[2] == 4:
+        return _over_white(np.ascontiguousarray(a[:, :, [2, 1, 0, 3]]))
+    return np.ascontiguousarray(a[:, :, ::-1])
+
+
+def _over_white(bgra: np.ndarray) -> np.ndarray:
+    alpha = bgra[:, :, 3:4].astype(np.float32) / 255.0
+    return (bgra[:, :, :3].astype(np.float32) * alpha + 255.0 * (1.0 - alpha) + 0.5).astype(np.uint8)
+
+
+def _load_file(path: str) -> np.ndarray:
+    cv2 = _cv2()
+    from buildingsketch.engine.io.atomic import checked_size
+
+    size = checked_size(path, MAX_FILE_BYTES, "facade images", FacadeImageError)
+    if size == 0:
+        raise FacadeImageError(f"{path}: empty file")
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise FacadeImageError(f"{path}: cannot read ({e.strerror})") from None
+    has_alpha = False
+    try:  # the header only: size and transparency, before anything is decoded
+        from PIL import Image
+
+        with Image.open(io.BytesIO(data)) as im:
+            w, h = im.size
+            has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
+    except Image.DecompressionBombError:
+        raise FacadeImageError(f"{path}: image is too large to decode") from None
+    except Exception:
+        w = h = None  # PIL does not know it; OpenCV may
+    if w is not None and w * h > MAX_PIXELS:
+        raise FacadeImageError(f"{path}: {w}x{h} pixels is over the {MAX_PIXELS // 1_000_000} megapixel limit")
+    buf = np.frombuffer(data, dtype=np.uint8)
+    try:
+        if has_alpha:
+            a = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+            if a is not None and a.dtype == np.uint16:
+                a = (a >> 8).astype(np.uint8)
+            if a is not None and a.ndim == 3 and a.shape[2] == 4:
+                a = _over_white(a)
+            elif a is not None and a.ndim == 2:
+                a = cv2.cvtColor(a, cv2.COLOR_GRAY2BGR)
+        else:
+            a = cv2.imdecode(buf, cv2.IMREAD_COLOR)  # applies a photo's EXIF orientation
+    except cv2.error:
+        a = None
+    if a is None or a.size == 0:
+        raise FacadeImageError(f"{path}: not an image OpenCV can read (corrupt, truncated or an unknown format)")
+    if a.ndim != 3 or a.shape[2] != 3:
+        raise FacadeImageError(f"{path}: unexpected image layout {a.shape}")
+    return a
+
+
+# -- the contour tree ---------------------------------------------------------------------------
+@dataclass
+class _Region:
+    points: np.ndarray  # (N, 2) float64 image pixels: the boundary of the region
+    grow: float  # pixels to move the boundary outward to reach the middle of the stroke
+
+
+class _Tree:
+    def __init__(self, contours, hierarchy, cv2):
+        self.c = [c.reshape(-1, 2).astype(np.float64) for c in contours]
+        self.area = [abs(float(cv2.contourArea(c))) for c in contours]
+        self.perim = [float(cv2.arcLength(c, True)) for c in contours]
+        n = len(contours)
+        self.children: list[list[int]] = [[] for _ in range(n)]
+        self.roots: list[int] = []
+        h = hierarchy.reshape(-1, 4) if hierarchy is not None else np.zeros((0, 4), int)
+        for i in range(n):
+            parent = int(h[i][3])
+            (self.children[parent] if parent >= 0 else self.roots).append(i)
+
+    def gap(self, outer: int, inner: int) -> float:
+        """The mean width of the ring between two nested contours."""
+        return 2.0 * (self.area[outer] - self.area[inner]) / max(self.perim[outer] + self.perim[inner], 1e-9)
+
+    def stroke(self, o: int, gmax: float) -> tuple[list[int], int]:
+        """Follow the contours one stroke leaves (outer edge, inner edge, each with its two
+        sides) inward from outer contour `o`; returns (that chain, the contour it ends on)."""
+        chain, cur = [o], o
+        while True:
+            holes = self.children[cur]
+            if len(holes) != 1 or self.gap(chain[0], holes[0]) > gmax:
+                return chain, cur
+            h = holes[0]
+            chain.append(h)
+            inner = self.children[h]
+            if len(inner) != 1 or self.gap(chain[0], inner[0]) > gmax:
+                return chain, h
+            cur = inner[0]
+            chain.append(cur)
+
+
+def _solidity(cv2, pts: np.ndarray) -> float:
+    hull = cv2.convexHull(pts.astype(np.float32))
+    return abs(float(cv2.contourArea(pts.astype(np.float32)))) / max(abs(float(cv2.contourArea(hull))), 1e-9)
+
+
+@dataclass
+class _Stroke:
+    chain: list[int]  # its contours, outermost first
+    end: int  # the innermost: a hole (the stroke closes one region) or an outer contour
+    holes: list[int]  # the regions it closes
+    parent: int | None  # index of the stroke whose region holds this one
+    children: list[int]
+
+
+def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None, float]:
+    """The enclosed regions that may be openings, the facade's outline (image pixels, None when
+    the image is the facade) and the line width found."""
+    h, w = img_bgr.shape[:2]
+    side = min(h, w)
+    # Algorithm 1: blur, grayscale, Canny, closing, contours
+    blurred = cv2.GaussianBlur(img_bgr, (5, 5), 0)
+    gray = cv2.cvtColor(blurred, cv2.COLOR_BGR2GRAY)
+    lo, hi = _canny_thresholds(gray)
+    edges = cv2.Canny(gray, lo, hi, L2gradient=True)
+    k = max(5, int(round(side * 0.008)) | 1)
+    closed = cv2.morphologyEx(edges, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    found = cv2.findContours(closed, cv2.RETR_TREE, cv2.CHAIN_APPROX_NONE)
+    contours, hierarchy = found[-2], found[-1]
+    if not contours:
+        return [], None, 0.0
+    t = _Tree(contours, hierarchy, cv2)
+    gmax = max(2.0 * k, 0.02 * side)
+    min_area = (MIN_SIZE * side) ** 2
+
+    strokes: list[_Stroke] = []
+    todo = [(r, None) for r in t.roots]
+    while todo:  # contour polarity alternates with depth: roots and holes' children are outer
+        o, parent = todo.pop(0)
+        if t.area[o] < min_area:
+            continue  # a speck, and whatever is inside it
+        chain, end = t.stroke(o, gmax)
+        holes = [end] if len(chain) % 2 == 0 else t.children[end]
+        strokes.append(_Stroke(chain, end, holes, parent, []))
+        me = len(strokes) - 1
+        if parent is not None:
+            strokes[parent].children.append(me)
+        todo += [(g, me) for hole in holes for g in t.children[hole]]
+
+    widths = [t.gap(s.chain[0], s.end) for s in strokes if len(s.chain) % 2 == 0]
+    line_w = float(np.median(widths)) if widths else 0.0
+
+    # the facade: the innermost big closed outline that holds other strokes
+    frame = None
+    for i, s in enumerate(strokes):
+        if not s.holes or not s.children:
+            continue
+        main = max(s.holes, key=lambda hh: t.area[hh])
+        _, _, bw, bh = cv2.boundingRect(t.c[main].astype(np.float32))
+        if bw >= 0.5 * w and bh >= 0.5 * h and (frame is None or _descends(strokes, i, frame)):
+            frame = i
+    regions = []
+    if frame is None:
+        candidates = [i for i, s in enumerate(strokes) if s.parent is None]
+        frame_pts = None
+    else:
+        fs = strokes[frame]
+        main = max(fs.holes, key=lambda hh: t.area[hh])
+        frame_pts = t.c[main]
+        # holes the facade outline closes with another stroke (a door on its bottom line)
+        regions += [_Region(t.c[hh], line_w / 2) for hh in fs.holes if hh != main and t.area[hh] >= min_area]
+        candidates = list(fs.children)  # what is drawn inside other openings is their detail
+    for i in candidates:
+        s = strokes[i]
+        if len(s.chain) % 2 == 0:  # the stroke closes one region: its inside, grown to mid-line
+            regions.append(_Region(t.c[s.end], t.gap(s.chain[0], s.end) / 2))
+            continue
+        big = [hh for hh in s.holes if t.area[hh] >= min_area]
+        if not big:
+            continue  # an open stroke or a blot: nothing inside it
+        outer = t.c[s.chain[0]]
+        if (len(big) >= 2 and _solidity(cv2, outer) >= 0.85
+                and sum(t.area[hh] for hh in s.holes) >= 0.5 * t.area[s.chain[0]]):
+            regions.append(_Region(outer, -line_w / 2))  # one window crossed by glazing bars
+        else:
+            regions += [_Region(t.c[hh], line_w / 2) for hh in big]  # e.g. doors along a ground line
+    return regions, frame_pts, line_w
+
+
+def _descends(strokes: list[_Stroke], i: int, ancestor: int) -> bool:
+    p = strokes[i].parent
+    while p is not None:
+        if p == ancestor:
+            return True
+        p = strokes[p].parent
+    return False
+
+
+def _canny_thresholds(gray: np.ndarray) -> tuple[float, float]:
+    """Hysteresis thresholds from the sheet's own contrast: half and all of 40% of the
+    difference between paper (the median) and ink (the darkest 0.5%), in L2 Sobel units;
+    floors keep paper grain out on an empty sheet."""
+    paper = float(np.median(gray))
+    ink = float(np.percentile(gray, 0.5))
+    contrast = max(paper - ink, 0.0)
+    hi = max(30.0, 1.6 * contrast)
+    return 0.5 * hi, hi
+
+
+# -- shapes ---------------------------------------------------------------------------------------
+def _frame_quad(cv2, frame_pts: np.ndarray | None, w: int, h: int) -> np.ndarray:
+    """The facade's corners in image pixels: top-left, top-right, bottom-right, bottom-left."""
+    if frame_pts is None:
+        return np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+    # its convex hull: a door standing on the bottom line notches the wall region
+    hull = cv2.convexHull(frame_pts.astype(np.float32).reshape(-1, 1, 2))
+    approx = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
+    if len(approx) != 4 or not cv2.isContourConvex(approx.reshape(-1, 1, 2)):
+        approx = cv2.boxPoints(cv2.minAreaRect(hull))  # a gabled outline: its turned box
+    approx = approx.astype(np.float64)
+    s, d = approx.sum(axis=1), np.diff(approx, axis=1).ravel()
+    quad = np.array([approx[np.argmin(s)], approx[np.argmin(d)], approx[np.argmax(s)], approx[np.argmax(d)]])
+    if len({tuple(q) for q in quad.tolist()}) < 4:
+        x, y, bw, bh = cv2.boundingRect(hull)
+        quad = np.array([[x, y], [x + bw, y], [x + bw, y + bh], [x, y + bh]], dtype=np.float64)
+    return quad
+
+
+def _frame_transform(cv2, frame_pts: np.ndarray | None, w: int, h: int):
+    """(function mapping image pixels -> facade pixels (x right, y down), facade width, height):
+    the facade's four corners go to a rectangle of its mean side lengths, which undoes a photo's
+    slant and a scan's turn."""
+    if frame_pts is None:
+        return (lambda p: p.astype(np.float64)), float(w), float(h)
+    tl, tr, br, bl = quad = _frame_quad(cv2, frame_pts, w, h)
+    fw = float((np.linalg.norm(tr - tl) + np.linalg.norm(br - bl)) / 2)
+    fh = float((np.linalg.norm(bl - tl) + np.linalg.norm(br - tr)) / 2)
+    dst = np.array([[0, 0], [fw, 0], [fw, fh], [0, fh]], dtype=np.float32)
+    m = cv2.getPerspectiveTransform(quad.astype(np.float32), dst).astype(np.float64)
+
+    def warp(p):
+        return cv2.perspectiveTransform(p.reshape(-1, 1, 2).astype(np.float64), m).reshape(-1, 2)
+    return warp, fw, fh
+
+
+def _interior_angles_ok(poly: np.ndarray, tol_deg: float = 15.0) -> bool:
+    n = len(poly)
+    for i in range(n):
+        a, b, c = poly[i - 1], poly[i], poly[(i + 1) % n]
+        u, v = a - b, c - b
+        cosang = float(np.dot(u, v) / max(np.linalg.norm(u) * np.linalg.norm(v), 1e-12))
+        if abs(math.degrees(math.acos(max(-1.0, min(1.0, cosang)))) - 90.0) > tol_deg:
+            return False
+    return True
+
+
+def _offset(poly: np.ndarray, d: float) -> np.ndarray:
+    """The polygon moved outward by d (inward for d < 0), corners kept sharp."""
+    if abs(d) < 1e-9:
+        return poly
+    from shapely.geometry import Polygon
+
+    g = Polygon(poly).buffer(d, join_style="mitre", mitre_limit=20.0)
+    if g.is_empty or g.geom_type != "Polygon":
+        return poly
+    return np.asarray(g.exterior.coords, dtype=np.float64)[:-1]
+
+
+def _classify(cv2, pts: np.ndarray, grow: float) -> tuple[str, np.ndarray] | None:
+    """(class, outline in facade pixels) of one region boundary, or None when degenerate."""
+    c = pts.astype(np.float32).reshape(-1, 1, 2)
+    peri = float(cv2.arcLength(c, True))
+    area = abs(float(cv2.contourArea(c)))
+    if peri <= 0 or area <= 0:
+        return None
+    approx = cv2.approxPolyDP(c, 0.03 * peri, True).reshape(-1, 2).astype(np.float64)
+    convex = len(approx) >= 3 and bool(cv2.isContourConvex(approx.astype(np.float32).reshape(-1, 1, 2)))
+    if len(approx) == 3:
+        return "triangle", _offset(approx, grow)
+    if len(approx) == 4 and convex and _interior_angles_ok(approx):
+        (cx, cy), (rw, rh), ang = cv2.minAreaRect(c)
+        while ang > 45.0:  # the same box, its angle brought into (-45, 45]
+            ang, rw, rh = ang - 90.0, rh, rw
+        while ang <= -45.0:
+            ang, rw, rh = ang + 90.0, rh, rw
+        if abs(ang) <= SQUARE_DEG:
+            ang = 0.0
+        box = cv2.boxPoints(((cx, cy), (rw + 2 * grow, rh + 2 * grow), ang))
+        return "rect", np.asarray(box, dtype=np.float64)
+    hull = cv2.convexHull(c)
+    hull_peri = float(cv2.arcLength(hull, True))
+    x, y, bw, bh = cv2.boundingRect(c)
+    aspect = bw / max(bh, 1e-9)
+    circularity = 4.0 * math.pi * area / max(hull_peri ** 2, 1e-9)
+    ellipse_fill = area / max(math.pi * bw * bh / 4.0, 1e-9)
+    if circularity >= 0.85 and 0.8 <= aspect <= 1.25 and 0.85 <= ellipse_fill <= 1.15:
+        m = cv2.moments(c)
+        cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
+        r = math.sqrt(area / math.pi) + grow
+        a = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
+        return "circle", np.stack([cx + r * np.cos(a), cy + r * np.sin(a)], axis=1)
+    fine = cv2.approxPolyDP(c, max(1.0, 0.005 * peri), True).reshape(-1, 2).astype(np.float64)
+    if len(fine) < 3:
+        return None
+    return "custom", _offset(fine, grow)
+
+
+def detect_shapes(image, *, door_band: float = DOOR_BAND, min_size: float = MIN_SIZE) -> list[dict]:
+    """The openings drawn in a facade sketch (a path, or an image array): a list of
+    {"shape", "kind", "outline"} with outline [[u, v], ...] in [0, 1], counter-clockwise,
+    u left -> right and v bottom -> top of the facade. An empty list when nothing is drawn.
+    Raises FacadeImageError (one line) for a file or array that is not a readable image."""
+    cv2 = _cv2()
+    img = load_image(image)
+    h, w = img.shape[:2]
+    if min(h, w) < 16:
+        raise FacadeImageError(f"image is {w}x{h} pixels: too small to hold a facade sketch")
+    scale = WORK_SIZE / max(h, w)
+    if scale < 1.0:
+        img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
+        h, w = img.shape[:2]
+    regions, frame_pts, line_w = _regions(img, cv2)
+    warp, fw, fh = _frame_transform(cv2, None if frame_pts is None else _offset_frame(frame_pts, line_w), w, h)
+    side = min(fw, fh)
+    shapes = []
+    for reg in regions:
+        p = warp(reg.points)
+        if not np.isfinite(p).all():
+            continue
+        (_, _), (rw, rh), _ = cv2.minAreaRect(p.astype(np.float32))
+        area = abs(float(cv2.contourArea(p.astype(np.float32))))
+        if min(rw, rh) < min_size * side or area > 0.9 * fw * fh:
+            continue
+        got = _classify(cv2, p, reg.grow)
+        if got is None:
+            continue
+        cls, outline = got
+        uv = np.stack([outline[:, 0] / fw, 1.0 - outline[:, 1] / fh], axis=1).clip(0.0, 1.0)
+        if _signed_area(uv) < 0:
+            uv = uv[::-1]
+        if abs(_signed_area(uv)) < 1e-6:
+            continue
+        kind = "door" if float(uv[:, 1].min()) <= door_band else "window"
+        shapes.append({"shape": cls, "kind": kind, "outline": [[round(float(a), 4), round(float(b), 4)] for a, b in uv]})
+    shapes.sort(key=lambda s: (round(min(q[1] for q in s["outline"]), 2), min(q[0] for q in s["outline"])))
+    return shapes
+
+
+def _offset_frame(frame_pts: np.ndarray, line_w: float) -> np.ndarray:
+    return frame_pts if line_w <= 0 else _offset_safe(frame_pts, line_w / 2)
+
+
+def _offset_safe(pts: np.ndarray, d: float) -> np.ndarray:
+    try:
+        return _offset(pts, d)
+    except Exception:
+        return pts
+
+
+def _signed_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def annotate(image, shapes: list[dict]) -> np.ndarray:
+    """The image (BGR) with the detected shapes drawn over it, as Algorithm 1 saves its output
+    image: windows blue, doors red, labelled with their class. Outlines are mapped back through
+    the facade's own frame (the outline found again), so what is drawn is where they were found."""
+    cv2 = _cv2()
+    img = load_image(image).copy()
+    h, w = img.shape[:2]
+    scale = min(1.0, WORK_SIZE / max(h, w))
+    small = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA) \
+        if scale < 1.0 else img
+    _, frame_pts, line_w = _regions(small, cv2)
+    sh, sw = small.shape[:2]
+    quad = _frame_quad(cv2, None if frame_pts is None else _offset_frame(frame_pts, line_w), sw, sh)
+    m = cv2.getPerspectiveTransform(np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32), quad.astype(np.float32))
+    thick = max(2, round(max(h, w) / 400))
+    for s in shapes:
+        uv = np.asarray(s["outline"], np.float64).reshape(-1, 1, 2)
+        px = cv2.perspectiveTransform(uv, m.astype(np.float64)).reshape(-1, 2) / scale
+        colour = (40, 40, 220) if s["kind"] == "door" else (220, 120, 30)
+        cv2.polylines(img, [np.round(px).astype(np.int32).reshape(-1, 1, 2)], True, colour, thick, cv2.LINE_AA)
+        x, y = px[:, 0].min(), px[:, 1].min()
+        cv2.putText(img, s["shape"], (int(x) + 3, int(y) + 14 * thick // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.4 * thick / 2 + 0.1, colour, max(1, thick // 2), cv2.LINE_AA)
+    return img
