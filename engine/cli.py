@@ -189,6 +189,102 @@ def cmd_export(args) -> int:
         engine.close()
 
 
+def _facade_engine(src: str):
+    """(engine, block id as that input's report.json names it -> entity) of a scene or a
+    replayed recording. A loaded scene numbers its entities anew, so its saved ids are mapped."""
+    if src.endswith(".bsscene"):
+        import msgpack
+
+        from buildingsketch.engine.io.scene import load_scene
+
+        engine = load_scene(src)  # validates the file; its saved block ids are then trusted
+        with open(src, "rb") as f:
+            saved = [int(b["id"]) for b in msgpack.unpackb(f.read(), raw=False, strict_map_key=False)["blocks"]]
+        return engine, dict(zip(saved, engine.session.blocks))
+    if src.endswith((".bsrec", ".jsonl")):
+        from buildingsketch.engine.io.sketch import replay
+
+        res = replay(src)
+        return res.engine, {e: e for e in res.engine.session.blocks}
+    raise CLIError(f"{src}: not a scene (.bsscene) or a recording (.bsrec, .jsonl)")
+
+
+def cmd_facade(args) -> int:
+    """Cut the openings drawn in a facade sketch image into one facade of a block
+    (docs/facade-images.md). Everything is checked before anything is written; the outputs are
+    staged beside DIR and moved in, so a failed run leaves DIR as it was."""
+    import shutil
+    import tempfile
+
+    from buildingsketch.engine.geometry import facade_image
+
+    try:
+        shapes = facade_image.detect_shapes(args.image)
+    except facade_image.FacadeImageError as e:
+        raise CLIError(str(e) if args.image in str(e) else f"{args.image}: {e}") from None
+    if args.detect_only:
+        rows = ",\n".join(f"  {json.dumps(x)}" for x in shapes)  # one shape a line
+        print(f'{{"image": {json.dumps(args.image)}, "shapes": [\n{rows}\n]}}')
+        return 0
+    if not shapes:
+        raise CLIError(f"{args.image}: no closed shapes found in the sketch (nothing to cut)")
+    missing = [f for f, v in (("--scene", args.scene), ("--block", args.block), ("--face", args.face), ("--out", args.out)) if v is None]
+    if missing:
+        raise CLIError(f"facade: {', '.join(missing)} needed to cut the shapes (or --detect-only to list them)")
+    try:
+        from buildingsketch.engine.actions import cut_openings
+    except ImportError:
+        raise CLIError("facade: this build cannot cut openings yet (buildingsketch.engine.actions.cut_openings is missing)") from None
+    from buildingsketch.components import Primitive
+    from buildingsketch.engine.io.report import build_report
+
+    engine, ids = _facade_engine(args.scene)
+    try:
+        alive = {n: e for n, e in ids.items() if e in dict(engine.blocks())}
+        if args.block not in alive:
+            raise CLIError(f"{args.scene}: no block {args.block} (blocks: {', '.join(map(str, sorted(alive))) or 'none'})")
+        entity = alive[args.block]
+        faces = len(engine.component(entity, Primitive).footprint)
+        if not 0 <= args.face < faces:
+            raise CLIError(f"{args.scene}: block {args.block} has faces 0..{faces - 1}, not {args.face}")
+        before = engine.digest()
+        refused = list(cut_openings(engine, entity, args.face, shapes, source="image"))
+        engine.finish()
+        if len(refused) >= len(shapes) or engine.digest() == before:
+            why = "; ".join(dict.fromkeys(refused)) or "the block did not change"
+            raise CLIError(f"{args.image}: none of the {len(shapes)} shape(s) could be cut into block {args.block} face {args.face}: {why}")
+        report = build_report(engine)
+        report["facade_image"] = {"image": os.path.abspath(args.image), "block": args.block, "face": args.face,
+                                  "shapes": shapes, "refused": refused}
+        try:
+            os.makedirs(args.out, exist_ok=True)
+            stage = tempfile.mkdtemp(prefix=".facade-", dir=args.out)
+        except OSError as e:
+            raise CLIError(f"{args.out}: cannot write ({e.strerror})") from None
+        try:
+            lost = write_outputs(engine, stage, args.render, report)
+            import cv2
+
+            cv2.imwrite(os.path.join(stage, "facade_detected.png"), facade_image.annotate(args.image, shapes))
+            for name in sorted(os.listdir(stage)):
+                os.replace(os.path.join(stage, name), os.path.join(args.out, name))
+        except OSError as e:
+            raise CLIError(f"{args.out}: cannot write ({e.strerror})") from None
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
+        kinds = [s["kind"] for s in shapes]
+        print(f"{len(shapes) - len(refused)} of {len(shapes)} opening(s) from {args.image} "
+              f"({kinds.count('window')} window(s), {kinds.count('door')} door(s)) cut into block {args.block} "
+              f"face {args.face}; outputs in {args.out}/ (the block is #{entity} there)")
+        for r in refused:
+            print(f"  refused: {r}")
+        for m in lost:
+            print(f"  missing: {m}")
+        return 0
+    finally:
+        engine.close()
+
+
 def cmd_plugins(args) -> int:
     from buildingsketch.engine.plugin_api import default_registry
 
@@ -264,6 +360,15 @@ def build_parser() -> argparse.ArgumentParser:
                         "several; default glb and obj")
     p.add_argument("--out", required=True)
     p.set_defaults(fn=cmd_export)
+    p = sub.add_parser("facade", help="cut the openings drawn in a facade sketch image into one facade of a block")
+    p.add_argument("image", metavar="IMAGE", help="a photo or scan of the sketch (PNG, JPEG, ...)")
+    p.add_argument("--scene", metavar="SCENE_OR_RECORDING", help="a .bsscene, or a .bsrec / .jsonl replayed first")
+    p.add_argument("--block", type=int, metavar="N", help="the block's id, as the scene's report.json names it")
+    p.add_argument("--face", type=int, metavar="K", help="footprint edge K (from corner K to K+1), from 0")
+    p.add_argument("--out", metavar="DIR", help="where the cut scene and its outputs go")
+    p.add_argument("--render", action="store_true")
+    p.add_argument("--detect-only", action="store_true", help="print the shapes found (JSON) and stop")
+    p.set_defaults(fn=cmd_facade)
     p = sub.add_parser("view", help="write a self-contained HTML page showing a model.glb (three.js) and its block list")
     p.add_argument("path", metavar="DIR_OR_GLB", help="an output directory with model.glb (and report.json), or a .glb")
     p.add_argument("--out", metavar="FILE.html", help="default: DIR/view.html, or the .glb's name with .html")
