@@ -125,23 +125,40 @@ UNIFORM = 200  # points of the arc-length resampling that precedes smoothing
 DECLUTTER = (0.0025, 0.012)  # block size: at least 2.5 mm or 1.2% of the drawing's extent
 
 
-def _declutter(allp, sizes, starts, ends, sid):
+def _median(d: np.ndarray) -> float:
+    """np.median of a finite 1-D array, bit for bit, without its per-call overhead."""
+    n = len(d)
+    h = n // 2
+    if n % 2:
+        return float(np.partition(d, h)[h])
+    part = np.partition(d, (h - 1, h))
+    return float((part[h - 1] + part[h]) / 2)
+
+
+def _norms(D: np.ndarray) -> np.ndarray:
+    """Lengths of the columns of a (3, M) array (squared in place)."""
+    D *= D
+    return np.sqrt(D[0] + D[1] + D[2])
+
+
+def _declutter(X, ext, sizes, starts, ends, sid):
     """Average blocks of m consecutive samples, m = the spacing wanted (DECLUTTER) / the median
     sample spacing. Dense tracker samples (240 Hz, a pause at a corner) are mostly jitter, and
     jitter would inflate the arc length that the resampling below follows; a sparse polyline
     (m = 1) is left as it is. Averaging in time is what a hand's samples need; the spacing in
-    space makes it the same for every sampling rate."""
-    N = len(allp)
+    space makes it the same for every sampling rate. X: the points as coordinate rows (3, N)
+    (numpy reduces a row ~20x faster than a column of an (N, 3) array); ext: the drawing's
+    largest extent."""
+    N = X.shape[1]
     if N < 16:
-        return allp, sizes, starts, ends, sid
+        return X, sizes, starts, ends, sid
     # the hand's own progress per sample: over 8 samples, so that jitter (which does not grow
     # with the span) does not pass for motion
-    d = np.sqrt(_rows_norm2(allp[8:] - allp[:-8])) * 0.125
-    ext = float((allp.max(axis=0) - allp.min(axis=0)).max())
+    d = _norms(X[:, 8:] - X[:, :-8]) * 0.125
     want = max(DECLUTTER[0], DECLUTTER[1] * ext)
-    m = int(want / max(float(np.median(d)), 1e-9))
+    m = int(want / max(_median(d), 1e-9))
     if m < 2:
-        return allp, sizes, starts, ends, sid
+        return X, sizes, starts, ends, sid
     m = min(m, 16)
     local = np.arange(N) - starts[sid]
     nb = (sizes + m - 1) // m  # blocks per stroke
@@ -149,32 +166,34 @@ def _declutter(allp, sizes, starts, ends, sid):
     np.cumsum(nb[:-1], out=boff[1:])
     gid = boff[sid] + local // m
     cnt = np.bincount(gid).astype(np.float64)
-    out = np.stack([np.bincount(gid, allp[:, k]) / cnt for k in range(3)], 1)
+    out = np.empty((3, len(cnt)))
+    for k in range(3):
+        out[k] = np.bincount(gid, X[k]) / cnt
     # keep each stroke's first and last sample: where a stroke starts and ends matters
-    out[boff] = allp[starts]
-    out[boff + nb - 1] = allp[ends]
+    out[:, boff] = X[:, starts]
+    out[:, boff + nb - 1] = X[:, ends]
     nst = boff
     return out, nb, nst, nst + nb - 1, np.repeat(np.arange(len(sizes)), nb)
 
 
-def _uniform(allp, sizes, starts, ends, sid):
+def _uniform(X, sizes, starts, ends, sid):
     """Resample every stroke by arc length, UNIFORM points shared by path length (at least 2
-    per stroke; a stroke of one point stays one point)."""
+    per stroke; a stroke of one point stays one point). X: coordinate rows (3, N)."""
     n = len(sizes)
-    seg = np.sqrt(_rows_norm2(allp[1:] - allp[:-1]))
+    seg = _norms(X[:, 1:] - X[:, :-1])
     if n > 1:
         seg[starts[1:] - 1] = 0.0
-    cs = np.empty(len(allp))
+    cs = np.empty(X.shape[1])
     cs[0] = 0.0
     np.cumsum(seg, out=cs[1:])
     lengths = cs[ends] - cs[starts]
     tot = float(lengths.sum())
     if tot <= 0:
-        return allp, sizes, starts, ends, sid
+        return X, sizes, starts, ends, sid
     cnt = np.where(sizes > 1, np.maximum(2, np.round(lengths * (UNIFORM / tot))), 1).astype(np.int64)
     gap = 1.0 + tot
     off = np.arange(n) * gap
-    ii = np.arange(len(allp))
+    ii = np.arange(X.shape[1])
     xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # strictly increasing across strokes
     nsid = np.repeat(np.arange(n), cnt)
     nst = np.zeros(n, dtype=np.int64)
@@ -182,9 +201,9 @@ def _uniform(allp, sizes, starts, ends, sid):
     local = np.arange(int(cnt.sum())) - nst[nsid]
     frac = local / np.maximum(cnt - 1, 1)[nsid]
     tq = off[nsid] + lengths[nsid] * frac + starts[nsid] * 1e-12 + np.where(frac >= 1, (sizes - 1)[nsid] * 1e-12, 0.0)
-    out = np.empty((len(tq), 3))
+    out = np.empty((3, len(tq)))
     for k in range(3):
-        out[:, k] = np.interp(tq, xp, allp[:, k])
+        out[k] = np.interp(tq, xp, X[k])
     return out, cnt, nst, nst + cnt - 1, nsid
 
 
@@ -198,8 +217,9 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
         return None
     sizes = np.fromiter((len(s) for s in strokes), dtype=np.int64, count=n)
     allp = np.concatenate(strokes) if n > 1 else strokes[0]
-    N = len(allp)
-    if float((allp.max(axis=0) - allp.min(axis=0)).max()) < 1e-4:
+    X = allp.T.copy()  # coordinate rows (3, N): the steps over all N samples run along rows
+    ext = float((X.max(axis=1) - X.min(axis=1)).max())
+    if ext < 1e-4:
         return None
     starts = np.zeros(n, dtype=np.int64)
     np.cumsum(sizes[:-1], out=starts[1:])
@@ -208,34 +228,34 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     # invariance to sampling: first resample every stroke by arc length at one spacing for the
     # whole drawing (UNIFORM points in all), so a square given as its 5 corners, drawn with a
     # mouse at 60 Hz or tracked at 240 Hz looks the same to everything below
-    allp, sizes, starts, ends, sid = _declutter(allp, sizes, starts, ends, sid)
-    allp, sizes, starts, ends, sid = _uniform(allp, sizes, starts, ends, sid)
-    N = len(allp)
+    X, sizes, starts, ends, sid = _declutter(X, ext, sizes, starts, ends, sid)
+    X, sizes, starts, ends, sid = _uniform(X, sizes, starts, ends, sid)
+    N = X.shape[1]
     if keep is not None:  # the highest stroke, decluttered and resampled, for geometry.py
-        k = int(np.argmax(np.add.reduceat(allp[:, 1], starts) / sizes)) if n > 1 else 0
-        keep["top"] = allp[starts[k]:ends[k] + 1]
+        k = int(np.argmax(np.add.reduceat(X[1], starts) / sizes)) if n > 1 else 0
+        keep["top"] = X[:, starts[k]:ends[k] + 1].T
     # light smoothing against jitter: 5-point moving average within each stroke (about 2% of
     # the drawing's path length, whatever the input's sampling)
     ii = np.arange(N)
     lo = np.maximum(ii - 2, starts[sid])
     hi = np.minimum(ii + 2, ends[sid])
-    C = np.empty((N + 1, 3))
-    C[0] = 0.0
-    np.cumsum(allp, axis=0, out=C[1:])
-    allp = (C[hi + 1] - C[lo]) / (hi - lo + 1)[:, None]
-    seg = np.sqrt(_rows_norm2(allp[1:] - allp[:-1]))
+    C = np.empty((3, N + 1))
+    C[:, 0] = 0.0
+    np.cumsum(X, axis=1, out=C[:, 1:])
+    X = (C[:, hi + 1] - C[:, lo]) / (hi - lo + 1)
+    seg = _norms(X[:, 1:] - X[:, :-1])
     seg[starts[1:] - 1] = 0.0  # no length across pen lifts
     cs = np.empty(N)
     cs[0] = 0.0
     np.cumsum(seg, out=cs[1:])
     lengths = cs[ends] - cs[starts]
     # order by mean height, top first (stable for ties)
-    order = np.argsort(-(np.add.reduceat(allp[:, 1], starts) / sizes), kind="stable") if n > 1 else np.zeros(1, np.int64)
+    order = np.argsort(-(np.add.reduceat(X[1], starts) / sizes), kind="stable") if n > 1 else np.zeros(1, np.int64)
     T = seq_len(n, seq)
     base = 4
     # points per stroke by length x curviness (path / chord, at most 4): a long straight
     # downward stroke needs few points, a small closed outline many
-    chord = np.sqrt(_rows_norm2(allp[ends] - allp[starts]))
+    chord = _norms(X[:, ends] - X[:, starts])
     wgt = lengths * np.minimum(np.maximum(lengths / np.maximum(chord, 1e-9), 1.0), 4.0)
     ws = float(wgt.sum())
     share = wgt / ws if ws > 0 else np.full(n, 1.0 / n)
@@ -251,7 +271,7 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     tq = off[rep] + lengths[rep] * frac + starts[rep] * 1e-12
     p = np.empty((T, 3))
     for k in range(3):
-        p[:, k] = np.interp(tq, xp, allp[:, k])
+        p[:, k] = np.interp(tq, xp, X[k])
     p -= p.sum(axis=0) * (1.0 / T)
     # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
     px, pz = p[:, 0], p[:, 2]
@@ -331,4 +351,6 @@ def declutter_stroke(p: np.ndarray) -> np.ndarray:
     if n < 16:
         return p
     z = np.zeros(1, dtype=np.int64)
-    return _declutter(p, np.array([n]), z, np.array([n - 1]), np.zeros(n, dtype=np.int64))[0]
+    X = np.asarray(p, dtype=np.float64).T.copy()
+    ext = float((X.max(axis=1) - X.min(axis=1)).max())
+    return _declutter(X, ext, np.array([n]), z, np.array([n - 1]), np.zeros(n, dtype=np.int64))[0].T

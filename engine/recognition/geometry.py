@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from scipy.ndimage import maximum_filter1d
 
 from buildingsketch.engine.recognition.features import declutter_stroke
 
@@ -39,13 +38,30 @@ GEO_FEATURES = len(GEO_NAMES)
 RING = 128
 _DP_TOLS = np.geomspace(0.01, 0.25, 8)  # x the outline's diameter
 _DP_POS = np.linspace(0.0, 1.0, len(_DP_TOLS))  # position of a tolerance on that log scale
+_DP_K = np.array([3, 4, 5, 6, 8])  # the k of the k-corner fits (features dp3 ... dp8)
 
 
-def _resample(p: np.ndarray, n: int) -> np.ndarray:
-    seg = np.sqrt(((p[1:] - p[:-1]) ** 2).sum(axis=1))
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])], 1)
+_T = np.arange(RING + 1, dtype=np.float64)
+
+
+def _resample(p: np.ndarray, n: int = RING + 1, seg: np.ndarray | None = None) -> np.ndarray:
+    """p (m, 3 or 2) resampled to n points evenly spaced by arc length (n = RING + 1 by
+    default; the same numbers as np.linspace / np.interp, in fewer calls). seg: the segment
+    lengths, when known."""
+    if seg is None:
+        D = (p[1:] - p[:-1]).T
+        D = D * D
+        seg = np.sqrt(D[0] + D[1] + D[2]) if len(D) == 3 else np.sqrt(D[0] + D[1])
+    s = np.empty(len(p))
+    s[0] = 0.0
+    np.cumsum(seg, out=s[1:])
+    L = s[-1]
+    t = (_T if n == RING + 1 else np.arange(n, dtype=np.float64)) * (L / (n - 1))
+    t[-1] = L
+    out = np.empty((n, p.shape[1]))
+    for k in range(p.shape[1]):
+        out[:, k] = np.interp(t, s, p[:, k])
+    return out
 
 
 def top_stroke(strokes: list[np.ndarray]) -> np.ndarray | None:
@@ -58,6 +74,17 @@ def top_stroke(strokes: list[np.ndarray]) -> np.ndarray | None:
 _AR = np.arange(RING)
 _NEXT = (_AR + 1) % RING
 _SHIFT = {k: ((_AR - k) % RING, (_AR + k) % RING) for k in (4, 8)}
+# circular windows of +-k points around every ring point, for the local maxima of the turning
+_WINDOW = {k: (_AR[None, :] + np.arange(-k, k + 1)[:, None]) % RING for k in (4, 8)}
+_DEG8, _DEG12, _DEG20, _DEG35 = np.radians([8.0, 12.0, 20.0, 35.0])
+
+try:  # np.linalg.eigh's own gufunc: the same numbers without the wrapper's errstate overhead
+    from numpy.linalg import _umath_linalg
+
+    def _eigh(a: np.ndarray):
+        return _umath_linalg.eigh_lo(a, signature="d->dd")
+except ImportError:  # pragma: no cover - a numpy without that module
+    _eigh = np.linalg.eigh
 
 
 def _turning(ring: np.ndarray, k: int) -> np.ndarray:
@@ -73,8 +100,8 @@ def _turning(ring: np.ndarray, k: int) -> np.ndarray:
 
 def _peaks(turn: np.ndarray, k: int) -> np.ndarray:
     """Turning at the local maxima (circular window of +-k points) above 12 degrees."""
-    mx = maximum_filter1d(turn, size=2 * k + 1, mode="wrap")
-    is_pk = (turn >= mx) & (turn > np.radians(12))
+    mx = turn[_WINDOW[k]].max(axis=0)
+    is_pk = (turn >= mx) & (turn > _DEG12)
     is_pk[1:] &= ~is_pk[:-1]  # a plateau counts once
     return turn[is_pk]
 
@@ -83,19 +110,20 @@ def _corner_counts(simp) -> np.ndarray:
     """Corners of each simplified closed ring: vertices where it turns by 20 degrees or more
     (Douglas-Peucker never drops a point it split at, so a vertex may sit mid-side)."""
     coords, gi = shapely.get_coordinates(simp, return_index=True)
-    ng = len(simp)
-    num = np.bincount(gi, minlength=ng)
-    first = np.concatenate([[0], np.cumsum(num)[:-1]])
-    keep = np.ones(len(coords), bool)
-    keep[first + num - 1] = False  # the closing duplicate of each ring
-    c, g = coords[keep], gi[keep]
-    n = np.maximum(num - 1, 1)
-    s2 = np.concatenate([[0], np.cumsum(n)[:-1]])
-    pos = np.arange(len(c)) - s2[g]
-    a = c - c[s2[g] + (pos - 1) % n[g]]
-    b = c[s2[g] + (pos + 1) % n[g]] - c
+    if not len(coords):
+        return np.zeros(len(simp), dtype=np.int64)
+    # each ring comes closed (its last point repeats its first): the vertices are all points
+    # but the last; the side into a ring's first vertex is the one into its closing point
+    A = coords[1:] - coords[:-1]
+    brk = gi[1:] != gi[:-1]
+    last = np.append(brk, True)
+    first = np.flatnonzero(np.insert(brk, 0, True))
+    prev = np.arange(-1, len(coords) - 1)
+    prev[first] = np.flatnonzero(last) - 1
+    v = np.flatnonzero(~last)
+    a, b, g = A[prev[v]], A[v], gi[v]
     turn = np.abs(np.arctan2(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0], (a * b).sum(axis=1)))
-    return np.bincount(g[turn >= np.radians(20)], minlength=ng)
+    return np.bincount(g[turn >= _DEG20], minlength=len(simp))
 
 
 def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -> np.ndarray | None:
@@ -109,16 +137,18 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
         p = declutter_stroke(np.asarray(top, dtype=np.float64))  # dense jittery samples: averaged
     else:
         p = np.asarray(top, dtype=np.float64)
-    seg = np.sqrt(((p[1:] - p[:-1]) ** 2).sum(axis=1))
+    D = (p[1:] - p[:-1]).T
+    D = D * D
+    seg = np.sqrt(D[0] + D[1] + D[2])
     L = float(seg.sum())
     if L <= 1e-6:
         return None
-    q = _resample(p, RING + 1)
+    q = _resample(p, RING + 1, seg)
     # against jitter: a light [1 2 1] smoothing along the stroke (twice)
     for _ in range(2):
         q[1:-1] = 0.25 * q[:-2] + 0.5 * q[1:-1] + 0.25 * q[2:]
     c = q - q.sum(axis=0) * (1.0 / len(q))
-    w3, V3 = np.linalg.eigh(c.T @ c)  # principal axes (cheaper than an SVD of the points)
+    w3, V3 = _eigh(c.T @ c)  # principal axes (cheaper than an SVD of the points)
     sv = np.sqrt(np.maximum(w3[::-1], 0.0))
     vt = V3[:, ::-1].T
     f = np.zeros(GEO_FEATURES)
@@ -151,7 +181,7 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     sxx = ((x * x + x * x1 + x1 * x1) * cr).sum() / (12 * A) - cx * cx
     syy = ((y * y + y * y1 + y1 * y1) * cr).sum() / (12 * A) - cy * cy
     sxy = ((x * y1 + 2 * x * y + 2 * x1 * y1 + x1 * y) * cr).sum() / (24 * A) - cx * cy
-    w, V = np.linalg.eigh(np.array([[sxx, sxy], [sxy, syy]]))
+    w, V = _eigh(np.array([[sxx, sxy], [sxy, syy]]))
     ax = 2 * np.sqrt(np.maximum(w, 1e-18))
     loc = (ring - np.array([cx, cy])) @ V / ax[None]
     r = np.sqrt((loc * loc).sum(axis=1))
@@ -159,7 +189,7 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     f[7] = float(np.abs(r - 1).max())
     f[20] = float(np.log(ax[1] / max(ax[0], 1e-12)))
     area = abs(A)
-    hull = shapely.convex_hull(shapely.multipoints(ring))
+    hull = shapely.convex_hull(shapely.linestrings(ring))  # (the hull of the ring's points)
     rr = shapely.minimum_rotated_rectangle(hull)
     f[4] = area / max(shapely.area(rr), 1e-18)
     f[19] = area / max(shapely.area(hull), 1e-18)
@@ -182,17 +212,16 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     line = shapely.linestrings(np.vstack([ring, ring[:1]]))
     simp = shapely.simplify(np.full(len(_DP_TOLS), line, dtype=object), _DP_TOLS * diam, preserve_topology=False)
     counts = _corner_counts(simp)
-    for col, k in zip(range(8, 13), (3, 4, 5, 6, 8)):
-        ok = np.flatnonzero(counts <= k)
-        f[col] = _DP_POS[ok[0]] if len(ok) else 1.0
+    ok = counts[None, :] <= _DP_K[:, None]  # (k, tolerance)
+    f[8:13] = np.where(ok.any(axis=1), _DP_POS[ok.argmax(axis=1)], 1.0)
     # corners from the turning at two arc-length scales (about 3% and 6% of the perimeter)
     for col, k in ((13, 4), (16, 8)):
         turn = turn_s if k == 4 else _turning(ring, k)
         pk = np.sort(_peaks(turn, k))
         tot = float(turn.sum()) / (2 * k)  # a corner's turning is spread over ~2k points
-        f[col] = float((pk > np.radians(35)).sum()) / 8
+        f[col] = float((pk > _DEG35).sum()) / 8
         f[col + 1] = float(pk[-4:].sum() / max(tot, 1e-9)) if len(pk) else 0.0
-        f[col + 2] = float((turn < np.radians(8)).mean())
+        f[col + 2] = float((turn < _DEG8).mean())
     return f.astype(np.float32)
 
 

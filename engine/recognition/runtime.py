@@ -389,16 +389,19 @@ def _not_downward(st) -> str | None:
     st = [s for s in st if len(s) >= 2]
     if len(st) < 2:
         return None
-    top = max(st, key=lambda s: float(s[:, 1].mean()))
-    size = float(np.ptp(top[:, [0, 2]], axis=0).max())
+    rows = [np.ascontiguousarray(s.T) for s in st]  # coordinate rows: fast reductions
+    k = int(np.argmax([float(r[1].mean()) for r in rows]))
+    top = st[k]
+    ext = [r.max(axis=1) - r.min(axis=1) for r in rows]
+    size = float(max(ext[k][0], ext[k][2]))
     sub = top[:: max(1, len(top) // 64)]
-    for s in st:
-        if s is top:
+    for i, s in enumerate(st):
+        if i == k:
             continue
-        ext = np.ptp(s, axis=0)
-        if ext[1] < 0.8 * float(np.hypot(ext[0], ext[2])):
+        e = ext[i]
+        if e[1] < 0.8 * float(np.hypot(e[0], e[2])):
             return "besides the outline there is a stroke that does not go down: one block per Generate"
-        hi = s[int(np.argmax(s[:, 1]))]
+        hi = s[int(np.argmax(rows[i][1]))]
         if float(np.sqrt(((sub - hi) ** 2).sum(axis=1)).min()) > 0.25 * size + 0.01:
             return "a downward stroke does not start at the outline"
     return None
