@@ -169,25 +169,42 @@ class _Tree:
             parent = int(h[i][3])
             (self.children[parent] if parent >= 0 else self.roots).append(i)
 
-    def gap(self, outer: int, inner: int) -> float:
-        """The mean width of the ring between two nested contours."""
-        return 2.0 * (self.area[outer] - self.area[inner]) / max(self.perim[outer] + self.perim[inner], 1e-9)
+    def ring(self, outer: int, inner: list[int]) -> float:
+        """The mean width of the ring between a contour and the ones nested in it."""
+        return 2.0 * (self.area[outer] - sum(self.area[i] for i in inner)) / max(
+            self.perim[outer] + sum(self.perim[i] for i in inner), 1e-9)
 
-    def stroke(self, o: int, gmax: float) -> tuple[list[int], int]:
-        """Follow the contours one stroke leaves (outer edge, inner edge, each with its two
-        sides) inward from outer contour `o`; returns (that chain, the contour it ends on)."""
-        chain, cur = [o], o
-        while True:
+    def thin(self, hole: int, inner: list[int], gmax: float, cv2) -> bool:
+        """Whether what lies between a hole and the contours inside it is nowhere wider than
+        `gmax`: ink (one stroke's body between its two edges), not paper."""
+        x, y, bw, bh = cv2.boundingRect(self.c[hole].astype(np.float32))
+        off = np.array([x - 1, y - 1])
+        mask = np.zeros((bh + 2, bw + 2), np.uint8)
+        cv2.drawContours(mask, [np.round(self.c[hole] - off).astype(np.int32).reshape(-1, 1, 2)], -1, 255, cv2.FILLED)
+        cv2.drawContours(mask, [np.round(self.c[i] - off).astype(np.int32).reshape(-1, 1, 2) for i in inner], -1, 0, cv2.FILLED)
+        return float(cv2.distanceTransform(mask, cv2.DIST_L2, 3).max()) <= gmax / 2
+
+    def stroke(self, o: int, gmax: float, cv2) -> tuple[list[int], list[int]]:
+        """(the contours one stroke leaves, the holes it closes), from its outermost contour
+        `o` inward: an edge loop's two sides, and where the line is wider than the closing
+        kernel, its outer and inner edge loops (several inner ones where bars or another
+        stroke divide what it closes)."""
+        members, regions, todo = [o], [], [o]
+        while todo:
+            cur = todo.pop()
             holes = self.children[cur]
-            if len(holes) != 1 or self.gap(chain[0], holes[0]) > gmax:
-                return chain, cur
-            h = holes[0]
-            chain.append(h)
-            inner = self.children[h]
-            if len(inner) != 1 or self.gap(chain[0], inner[0]) > gmax:
-                return chain, h
-            cur = inner[0]
-            chain.append(cur)
+            if len(holes) == 1 and self.ring(cur, holes) <= gmax:
+                h = holes[0]
+                members.append(h)
+                inner = self.children[h]
+                if inner and self.thin(h, inner, gmax, cv2):
+                    members += inner
+                    todo += inner
+                else:
+                    regions.append(h)
+            else:
+                regions += holes
+        return members, regions
 
 
 def _solidity(cv2, pts: np.ndarray) -> float:
@@ -197,10 +214,9 @@ def _solidity(cv2, pts: np.ndarray) -> float:
 
 @dataclass
 class _Stroke:
-    chain: list[int]  # its contours, outermost first
-    end: int  # the innermost: a hole (the stroke closes one region) or an outer contour
-    holes: list[int]  # the regions it closes
-    parent: int | None  # index of the stroke whose region holds this one
+    members: list[int]  # its contours, outermost first
+    regions: list[int]  # the holes it closes
+    parent: int | None  # index of the stroke in one of whose regions this one lies
     children: list[int]
 
 
@@ -221,7 +237,7 @@ def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None
     if not contours:
         return [], None, 0.0
     t = _Tree(contours, hierarchy, cv2)
-    gmax = max(2.0 * k, 0.02 * side)
+    gmax = max(2.0 * k, 0.05 * side)  # the widest line taken for one stroke
     min_area = (MIN_SIZE * side) ** 2
 
     strokes: list[_Stroke] = []
@@ -230,23 +246,22 @@ def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None
         o, parent = todo.pop(0)
         if t.area[o] < min_area:
             continue  # a speck, and whatever is inside it
-        chain, end = t.stroke(o, gmax)
-        holes = [end] if len(chain) % 2 == 0 else t.children[end]
-        strokes.append(_Stroke(chain, end, holes, parent, []))
+        members, regions = t.stroke(o, gmax, cv2)
+        strokes.append(_Stroke(members, regions, parent, []))
         me = len(strokes) - 1
         if parent is not None:
             strokes[parent].children.append(me)
-        todo += [(g, me) for hole in holes for g in t.children[hole]]
+        todo += [(g, me) for r in regions for g in t.children[r]]
 
-    widths = [t.gap(s.chain[0], s.end) for s in strokes if len(s.chain) % 2 == 0]
+    widths = [t.ring(s.members[0], s.regions) for s in strokes if len(s.regions) == 1 and len(s.members) > 1]
     line_w = float(np.median(widths)) if widths else 0.0
 
     # the facade: the innermost big closed outline that holds other strokes
     frame = None
     for i, s in enumerate(strokes):
-        if not s.holes or not s.children:
+        if not s.regions or not s.children:
             continue
-        main = max(s.holes, key=lambda hh: t.area[hh])
+        main = max(s.regions, key=lambda r: t.area[r])
         _, _, bw, bh = cv2.boundingRect(t.c[main].astype(np.float32))
         if bw >= 0.5 * w and bh >= 0.5 * h and (frame is None or _descends(strokes, i, frame)):
             frame = i
@@ -256,25 +271,24 @@ def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None
         frame_pts = None
     else:
         fs = strokes[frame]
-        main = max(fs.holes, key=lambda hh: t.area[hh])
+        main = max(fs.regions, key=lambda r: t.area[r])
         frame_pts = t.c[main]
-        # holes the facade outline closes with another stroke (a door on its bottom line)
-        regions += [_Region(t.c[hh], line_w / 2) for hh in fs.holes if hh != main and t.area[hh] >= min_area]
+        # regions the facade outline closes with another stroke (a door on its bottom line)
+        regions += [_Region(t.c[r], line_w / 2) for r in fs.regions if r != main and t.area[r] >= min_area]
         candidates = list(fs.children)  # what is drawn inside other openings is their detail
     for i in candidates:
         s = strokes[i]
-        if len(s.chain) % 2 == 0:  # the stroke closes one region: its inside, grown to mid-line
-            regions.append(_Region(t.c[s.end], t.gap(s.chain[0], s.end) / 2))
-            continue
-        big = [hh for hh in s.holes if t.area[hh] >= min_area]
+        big = [r for r in s.regions if t.area[r] >= min_area]
         if not big:
             continue  # an open stroke or a blot: nothing inside it
-        outer = t.c[s.chain[0]]
-        if (len(big) >= 2 and _solidity(cv2, outer) >= 0.85
-                and sum(t.area[hh] for hh in s.holes) >= 0.5 * t.area[s.chain[0]]):
-            regions.append(_Region(outer, -line_w / 2))  # one window crossed by glazing bars
+        o = s.members[0]
+        if len(big) == 1:  # its inside, grown to the middle of the line
+            own = t.ring(o, s.regions) / 2 if len(s.members) > 1 else line_w / 2
+            regions.append(_Region(t.c[big[0]], min(own, 0.75 * line_w) if line_w > 0 else own))
+        elif _solidity(cv2, t.c[o]) >= 0.85 and sum(t.area[r] for r in s.regions) >= 0.5 * t.area[o]:
+            regions.append(_Region(t.c[o], -line_w / 2))  # one window crossed by glazing bars
         else:
-            regions += [_Region(t.c[hh], line_w / 2) for hh in big]  # e.g. doors along a ground line
+            regions += [_Region(t.c[r], line_w / 2) for r in big]  # e.g. doors along a ground line
     return regions, frame_pts, line_w
 
 
@@ -288,14 +302,14 @@ def _descends(strokes: list[_Stroke], i: int, ancestor: int) -> bool:
 
 
 def _canny_thresholds(gray: np.ndarray) -> tuple[float, float]:
-    """Hysteresis thresholds from the sheet's own contrast: half and all of 40% of the
-    difference between paper (the median) and ink (the darkest 0.5%), in L2 Sobel units;
-    floors keep paper grain out on an empty sheet."""
+    """Hysteresis thresholds from the sheet's own contrast (paper: the median; ink: the darkest
+    0.5%), in L2 Sobel units: a line of that contrast blurred over a few pixels still passes the
+    upper one at a quarter of its darkness, and the lower one follows it where the pressure
+    fades; paper grain and a scan's blotches stay below both."""
     paper = float(np.median(gray))
     ink = float(np.percentile(gray, 0.5))
-    contrast = max(paper - ink, 0.0)
-    hi = max(30.0, 1.6 * contrast)
-    return 0.5 * hi, hi
+    hi = max(25.0, 0.8 * max(paper - ink, 0.0))
+    return 0.4 * hi, hi
 
 
 # -- shapes ---------------------------------------------------------------------------------------
