@@ -98,14 +98,25 @@ def test_incompatible_mass_is_not_fitted():
     assert g.params["fitted_to"] is None
 
 
-def test_roof_over_freeform_uses_fallback():
+@pytest.mark.parametrize("kind", ["gable", "hip", "shed", "pyramid"])
+def test_roof_over_freeform_follows_the_outline(kind):
+    """Every box roof fits a freeform mass's outline (tests/test_roofs_skeleton.py has the
+    shapes); without the straight-skeleton library, hip and gable use the inset roof and say so."""
+    from buildingsketch.plugins.roofs import skeleton as sk
+
     rng = np.random.default_rng(RNG_SEED + 4)
     L = pg.ensure_ccw(np.array([[0, 0], [0.2, 0], [0.2, 0.08], [0.08, 0.08], [0.08, 0.18], [0, 0.18]]) - 0.09)
     blk = mass("freeform", L, 0.2, rng)
-    g = R.gable(GenerateContext(strokes=profile("gable", rng, y=0.2, w=0.18), appearance={}, blocks=[blk]))
+    g = getattr(R, kind)(GenerateContext(strokes=profile(kind, rng, y=0.2, w=0.18), appearance={}, blocks=[blk]))
     check(g)
-    assert g.parent == 1 and "fallback" in g.params
+    assert g.parent == 1 and g.params["fitted_to"] == 1
     assert pg.iou(g.footprint, blk.footprint) > 0.999
+    if g.params["roof_shape"] == "inset":  # only hip and gable need the library (and a pyramid
+        # over an outline not star-shaped from its pole, which is a hip)
+        assert not sk.available() and kind != "shed" and "unavailable" in g.params["fallback"]
+    else:
+        assert "fallback" not in g.params
+        assert kind in g.params["roof_shape"] or (kind == "pyramid" and "hip" in g.params["roof_shape"])
 
 
 def test_bottom_points_attracted_to_nearby_edge():

@@ -5,8 +5,9 @@ compatible mass (gable/hip/shed/pyramid onto cuboid or freeform, cone/dome onto 
 roof's base is that mass's top outline exactly (base_y = its top_y, parent = its id) and the
 profile is scaled to the mass (pitch kept). Otherwise the base comes from the strokes, and its
 bottom points are attracted to a nearby building top edge within a small threshold.
-Over a freeform mass every roof type uses the inset (hip-like) fallback of
-`buildingsketch.plugins.roofs.geometry.inset_roof`.
+Over a freeform mass the roof follows the outline (`buildingsketch.plugins.roofs.skeleton`:
+straight-skeleton hip and gable, a shed plane, a pyramid to the pole); when that cannot be built
+the inset (hip-like) roof of `geometry.inset_roof` stands in and `params["fallback"]` says why.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from buildingsketch.engine.geometry import csg, fitting, strokes as sk
 from buildingsketch.plugins.roofs import geometry as rb
+from buildingsketch.plugins.roofs import skeleton as skel
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.geometry.blocks import top_outline
 from buildingsketch.engine.geometry.fitting import FitError
@@ -235,6 +237,29 @@ def _pitch(kind, spec):
     return float(np.arctan2(spec["height"], spec["width"] / 2))
 
 
+def _outline_roof(kind, spec, top, base_y):
+    """Roof over any simple outline (a freeform mass's top): straight-skeleton hip or gable
+    (plugins/roofs/skeleton.py), a shed plane, a pyramid to the pole. If the skeleton cannot be
+    built, the inset roof, with `fallback` saying why. Returns (mesh, params to add incl. height)."""
+    pitch = _pitch(kind, spec)
+    d = np.asarray(spec["dir"], dtype=np.float64)
+    try:
+        if kind == "hip":
+            mesh, info = skel.hip(top, base_y, pitch)
+        elif kind == "gable":  # the ridge runs perpendicular to the Λ stroke's plane
+            mesh, info = skel.gable(top, base_y, pitch, ridge_dir=np.array([-d[1], d[0]]))
+        elif kind == "shed":  # rises towards the stroke's high end
+            mesh, info = skel.shed(top, base_y, pitch, d)
+        else:
+            mesh, info = skel.pyramid(top, base_y, pitch)
+    except skel.SkeletonError as e:
+        mesh, info = rb.inset_roof(top, base_y, pitch)
+        return mesh, {"height": info["height"], "roof_shape": "inset",
+                      "fallback": f"{info['roof_fallback']}: {e}"}
+    return mesh, {"height": info["height"], "roof_shape": info["roof_shape"],
+                  "gable_walls": info.get("gable_walls", [])}
+
+
 def generate_roof(ctx: GenerateContext, kind: str) -> Generated:
     return rejecting(_generate, ctx, kind)
 
@@ -277,10 +302,10 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
             params.update(info)
             params["overhang"] = over
             base = fitting.rect_from_frame(f["center"], f["axis_u"], f["half_u"], f["half_v"]) if over else top
-        else:  # freeform (or an irregular) mass: documented fallback
-            mesh, info = rb.inset_roof(top, base_y, _pitch(kind, spec))
-            H = info["height"]
-            params["fallback"] = info["roof_fallback"]
+        else:  # freeform (or an irregular) mass: the roof follows the outline
+            mesh, info = _outline_roof(kind, spec, top, base_y)
+            H = info.pop("height")
+            params.update(info)
             base = top
     else:
         base_y = spec["eave_y"]
