@@ -114,3 +114,31 @@ class Rejection:
     # "unrecognized" | "rejected" (the generator said why: the user's to fix) |
     # "plugin_error" (a plug-in bug or invalid output: not the user's fault)
     kind: str = "rejected"
+
+
+@dataclass
+class Opening:
+    """A window or door cut into one of a block's walls (docs/openings.md). `outline` is in
+    facade-local coordinates: (u, v) with u 0..1 left to right across wall `face` seen from
+    outside (beyond, onto the next walls of a curved facade) and v 0..1 bottom to top, so the
+    opening survives regeneration and moves."""
+
+    face: int
+    kind: str  # window | door
+    shape: str  # rect | triangle | circle | custom
+    outline: list  # [[u, v], ...] counter-clockwise seen from outside
+    source: str = "sketch"  # sketch | image
+    entry: int = 0  # the Generate press (or sketch entry) that cut it; 0 from the API
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"face": int(self.face), "kind": self.kind, "shape": self.shape,
+                "outline": [[float(u), float(v)] for u, v in self.outline], "source": self.source,
+                "entry": int(self.entry)}
+
+
+@dataclass
+class Openings:
+    """The openings cut into a block, oldest first (every block has this component; most have
+    none). The block's mesh already has them cut; regeneration cuts them again."""
+
+    items: list[Opening] = field(default_factory=list)

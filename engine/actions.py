@@ -37,3 +37,19 @@ def restyle_block(engine, block: int, appearance: dict, entry: int = 0) -> None:
     p = engine.component(block, Primitive)
     new = Appearance(**{**p.appearance.as_dict(), **appearance})
     engine.session.restyle_requests.append((block, new, entry))
+
+
+def cut_openings(engine, block_id: int, face: int, shapes: list[dict], source: str = "image") -> list[str]:
+    """Cut windows and doors into facade `face` of a mass (edge k of its footprint, from vertex k
+    to k+1, the footprint counter-clockwise from above) now, all as ONE undoable command.
+    `shapes`: {"shape": "rect"|"triangle"|"circle"|"custom", "kind": "window"|"door",
+    "outline": [[u, v], ...]} with u, v in 0..1 of the facade (u left to right seen from
+    outside, v bottom to top of the wall). Returns a one-line reason for each shape refused
+    (larger than the wall, past its edge, across a floor slab, overlapping another opening, a
+    malformed shape); empty when every shape was cut. docs/openings.md has the contract."""
+    from buildingsketch.systems.openings import cut_shapes
+
+    if isinstance(block_id, bool) or not isinstance(block_id, (int, np.integer)):
+        return [f"block {block_id!r} does not exist"]
+    with engine.active():
+        return cut_shapes(engine, int(block_id), face, shapes, source)

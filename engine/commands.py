@@ -204,6 +204,41 @@ class RestyleBlock(Command):
         self._apply(engine, self.before)
 
 
+@dataclass
+class CutOpenings(Command):
+    """Openings cut into blocks' walls by one Generate (or one cut_openings call): for each block
+    its mesh and opening list before and after; the loops drawn for them are consumed (undo
+    gives them back, pending, as it does for a block)."""
+
+    changes: dict  # block -> {"before": (mesh, [Opening]), "after": (mesh, [Opening])}
+    strokes: tuple[int, ...] = ()
+    name: str = "cut openings"
+
+    def _apply(self, engine, which: str) -> None:
+        from buildingsketch.components import Openings
+
+        for e, ch in self.changes.items():
+            mesh, items = ch[which]
+            p = esper.component_for_entity(e, Primitive)
+            p.mesh, p.dirty = mesh, True
+            esper.component_for_entity(e, Openings).items = list(items)
+            engine.session.dirty_blocks.append(e)
+
+    def do(self, engine):
+        self._apply(engine, "after")
+        for s in self.strokes:
+            st = esper.component_for_entity(s, Stroke)
+            st.state, st.rejected = "consumed", False
+            if s in engine.session.pending_strokes:
+                engine.session.pending_strokes.remove(s)
+
+    def undo(self, engine):
+        self._apply(engine, "before")
+        for s in self.strokes:
+            esper.component_for_entity(s, Stroke).state = "done"
+        engine.session.pending_strokes[:0] = [s for s in self.strokes if s not in engine.session.pending_strokes]
+
+
 class CommandStack:
     def __init__(self, engine, limit: int = 1000):
         self.engine = engine

@@ -12,7 +12,7 @@ from typing import Any
 import esper
 import numpy as np
 
-from buildingsketch.components import Hierarchy, Primitive, Stroke, Transform
+from buildingsketch.components import Hierarchy, Openings, Primitive, Stroke, Transform
 
 QUANTUM = 1e-3  # 1 mm at workspace scale; also 1 mrad for angles and 0.001 for ratios
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
@@ -61,6 +61,9 @@ def world_summary(engine) -> list:
             p.appearance.as_dict()["window"], p.appearance.as_dict()["wall"], q(p.appearance.floor_height),
             p.mesh.triangle_count, mats, q(p.mesh.bbox()),
         ])
+        cut = esper.try_component(e, Openings)
+        if cut is not None and cut.items:  # only then: worlds without openings hash as before
+            blocks[-1].append([[o.face, o.kind, o.shape, o.source, o.entry, q(o.outline)] for o in cut.items])
     states: dict[str, int] = {}
     for _e, st in esper.get_component(Stroke):
         if st.state in ("drawing", "done", "consumed"):

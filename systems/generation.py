@@ -17,7 +17,7 @@ import esper
 import numpy as np
 import shapely
 
-from buildingsketch.components import Hierarchy, Primitive, Rejection, Stroke, Transform
+from buildingsketch.components import Hierarchy, Openings, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.commands import GenerateBlock, RestyleBlock
 from buildingsketch.engine.geometry import csg
 from buildingsketch.engine.geometry import polygon as pg
@@ -25,7 +25,7 @@ from buildingsketch.engine.placement import placed_footprint, placed_levels, pla
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, PluginError, Rejected
 from buildingsketch.engine.session import GenerateRequest
 from buildingsketch.engine.validity import checked_generated
-from buildingsketch.systems import System
+from buildingsketch.systems import System, openings
 
 log = logging.getLogger("buildingsketch")
 
@@ -126,6 +126,9 @@ class GenerationSystem(System):
 
     def _submit(self, req: GenerateRequest) -> None:
         s = self.session
+        if isinstance(req, openings.OpeningRequest):  # loops on walls: cut now (no generator)
+            openings.cut_loops(self.engine, req)
+            return
         if req.label is None:
             if "error" in req.scores:
                 self._reject(req, str(req.scores["error"]), "unrecognized")
@@ -206,6 +209,12 @@ class GenerationSystem(System):
         before = {k: getattr(p, k) for k in keys}
         after = {"params": out.params, "mesh": out.mesh, "footprint": np.asarray(out.footprint, dtype=np.float64),
                  "base_y": float(out.base_y), "top_y": float(out.top_y), "appearance": appearance}
+        try:  # openings are kept in facade coordinates: cut them again into the new walls
+            after["mesh"] = openings.recut(self.engine, p, openings.openings_of(block).items, out.mesh, out.params,
+                                           after["footprint"], after["base_y"], after["top_y"], appearance)
+        except openings.og.OpeningError as err:
+            self._reject_restyle(entry, f"{p.block_type}: its openings cannot be cut again ({err})")
+            return
         self.engine.commands.push(RestyleBlock(block, before, after))
         self.session.say(f"applied {appearance.wall} / {appearance.window} / {appearance.floor_height:g} m to block {block}")
 
@@ -235,7 +244,7 @@ class GenerationSystem(System):
         for sid in req.set_aside:  # old rejected strokes this block did without
             if sid in self.session.pending_strokes:
                 self.session.pending_strokes.remove(sid)
-        e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent, attached_to=parent))
+        e = esper.create_entity(prim, Transform(), Hierarchy(parent=parent, attached_to=parent), Openings())
         self.session.blocks.append(e)
         self.session.snap_new.append(e)  # the snapping system settles it onto what is below
         self.engine.commands.push(GenerateBlock(e, req.stroke_ids, absorbed=absorbed))

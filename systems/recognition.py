@@ -13,6 +13,9 @@ with the new ones (the user may have added what was missing). If that whole set 
 unrecognized, the new strokes are recognized on their own; when they make a block, the old
 rejected strokes are set aside (still visible, marked; a scribble deletes them) instead of being
 mixed into every later Generate.
+
+Closed loops drawn on an existing mass's wall are not recognized at all: they become one
+OpeningRequest (systems/openings.py) that the generation system cuts into that wall.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ import numpy as np
 from buildingsketch.components import Appearance, Stroke
 from buildingsketch.engine.session import GenerateRequest
 from buildingsketch.systems import System
+from buildingsketch.systems.openings import OpeningRequest, facade_loops
 
 
 class RecognitionSystem(System):
@@ -67,6 +71,16 @@ class RecognitionSystem(System):
             return
         s.entry_counter += 1
         ids = tuple(s.pending_strokes)
+        # loops drawn on a facade are openings, not blocks (docs/openings.md): the generation
+        # system cuts them; whatever else was drawn is recognized as before
+        loops, rest = facade_loops(self.engine, ids)
+        if loops:
+            s.generate_requests.append(OpeningRequest(
+                entry=s.entry_counter, stroke_ids=tuple(lp[0] for lp in loops), label=None, confidence=1.0,
+                scores={}, appearance=Appearance(**s.appearance.as_dict()), frame=s.frame_index, loops=tuple(loops)))
+            if not rest:
+                return
+            ids = tuple(rest)
         comps = {e: esper.component_for_entity(e, Stroke) for e in ids}
         fresh = tuple(e for e in ids if not comps[e].rejected)
         t0 = time.perf_counter()

@@ -126,6 +126,9 @@ def run(quick: bool = False) -> list[dict]:
                 "target": "<= 5"})
     out.append({"name": "generation.height_error_p90", "value": float(np.percentile(errs, 90)), "unit": "%",
                 "target": "info"})
+    from buildingsketch.engine.bench import openings as openings_bench
+
+    out += openings_bench.run(n_time)  # one sketched opening cut into a 10-floor block, target <= 30 ms
     out += export_rows(max(2, n_time // 5))
     return out
 

@@ -7,7 +7,7 @@ import esper
 import numpy as np
 import shapely
 
-from buildingsketch.components import Hierarchy, Transform
+from buildingsketch.components import Hierarchy, Openings, Transform
 from buildingsketch.engine.io.atomic import write_atomic
 from buildingsketch.engine.placement import placed_footprint, placed_levels, placed_mesh
 
@@ -64,6 +64,19 @@ def massing_totals(blocks: list[dict]) -> dict:
             "per_tree": [trees[k] for k in sorted(trees)]}
 
 
+def openings_list(p, items) -> list[dict]:
+    """A block's openings (interfaces.md): the facade grammar's windows and doors, when its
+    generator lists them (params["grammar_openings"]), then those sketched or cut from images."""
+    out = []
+    grammar = p.params.get("grammar_openings") if isinstance(p.params, dict) else None
+    for g in grammar if isinstance(grammar, list) else ():
+        if isinstance(g, dict):
+            out.append({"kind": g.get("kind"), "shape": g.get("shape"), "face": g.get("face"), "source": "grammar"})
+    for o in items:
+        out.append({"kind": o.kind, "shape": o.shape, "face": int(o.face), "source": o.source})
+    return out
+
+
 def build_report(engine) -> dict:
     from buildingsketch import __version__
 
@@ -88,6 +101,9 @@ def build_report(engine) -> dict:
         category = engine.registry[p.block_type].category if p.block_type in engine.registry else "other"
         if category == "mass":
             blocks[-1].update(massing(p, placed_footprint(p, tr), base, top, engine.config.model_scale))
+        cut = engine.try_component(e, Openings)
+        if category == "mass" or (cut is not None and cut.items):
+            blocks[-1]["openings"] = openings_list(p, cut.items if cut is not None else [])
     s = engine.session
     totals = massing_totals(blocks)
     return {

@@ -18,7 +18,7 @@ import msgspec
 import numpy as np
 
 from buildingsketch.engine.io import schemas
-from buildingsketch.components import Appearance, Hierarchy, Primitive, Rejection, Stroke, Transform
+from buildingsketch.components import Appearance, Hierarchy, Opening, Openings, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.io.atomic import checked_size, write_atomic
 from buildingsketch.engine.mesh import MATERIALS, Mesh
 
@@ -115,6 +115,9 @@ def scene_bytes(engine) -> bytes:
                 "appearance": p.appearance.as_dict(), "timings_ms": dict(p.timings_ms),
                 "translation": list(tr.translation), "yaw": float(tr.yaw), "parent": hi.parent, "tree": hi.tree,
                 "entry": int(p.entry), "attached_to": hi.attached_to})
+            cut = esper.try_component(e, Openings)
+            if cut is not None and cut.items:  # written only when there are some: older readers ignore the key
+                blocks[-1]["openings"] = [o.as_dict() for o in cut.items]
     doc = {"format": FORMAT, "version": list(VERSION), "config": engine.config.to_dict(),
            "appearance": s.appearance.as_dict(), "pending": list(s.pending_strokes),
            "entry_counter": s.entry_counter, "strokes": strokes, "blocks": blocks,
@@ -210,7 +213,10 @@ def _fill(eng, doc: dict) -> None:
                           appearance=Appearance(**d["appearance"]), timings_ms=dict(d["timings_ms"]),
                           alive=bool(d["alive"]), entry=int(d.get("entry", 0)))
             tr = Transform(tuple(float(x) for x in d["translation"]), float(d["yaw"]))
-            e = esper.create_entity(p, tr, Hierarchy())
+            cut = Openings([Opening(int(o["face"]), str(o["kind"]), str(o["shape"]),
+                                    [[float(u), float(v)] for u, v in o["outline"]], str(o.get("source", "sketch")),
+                                    int(o.get("entry", 0))) for o in d.get("openings", [])])
+            e = esper.create_entity(p, tr, Hierarchy(), cut)
             bids[int(d["id"])] = e
             s.blocks.append(e)
         for d in doc.get("blocks", []):

@@ -291,6 +291,17 @@ class SceneStroke(Struct):
     rejected: bool = False
 
 
+class SceneOpening(Struct, forbid_unknown_fields=True):
+    """A window or door cut into a block's wall, in facade coordinates (docs/openings.md)."""
+    face: Annotated[int, Meta(ge=0, le=1 << 20)]
+    kind: Literal["window", "door"]
+    shape: Literal["rect", "triangle", "circle", "custom"]
+    outline: Annotated[list[tuple[Annotated[float, Meta(ge=-1e3, le=1e3)], Annotated[float, Meta(ge=-1e3, le=1e3)]]],
+                       Meta(min_length=3, max_length=4096)]
+    source: Literal["sketch", "image"] = "sketch"
+    entry: Annotated[int, Meta(ge=0, le=1 << 40)] = 0
+
+
 class SceneBlock(Struct):
     id: Id
     type: Name
@@ -312,6 +323,7 @@ class SceneBlock(Struct):
     tree: Id
     entry: Annotated[int, Meta(ge=0, le=1 << 40)] = 0
     attached_to: Id | None = None
+    openings: Annotated[list[SceneOpening], Meta(max_length=100_000)] = []  # absent before openings existed
 
 
 class SceneRejection(Struct):
