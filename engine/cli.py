@@ -247,12 +247,24 @@ def cmd_facade(args) -> int:
         faces = len(engine.component(entity, Primitive).footprint)
         if not 0 <= args.face < faces:
             raise CLIError(f"{args.scene}: block {args.block} has faces 0..{faces - 1}, not {args.face}")
+        if args.floors:  # the sketch shows only these floors: its v is squeezed into them
+            n = int(engine.component(entity, Primitive).params.get("floors") or 1)
+            lo, _, hi = args.floors.partition("-")
+            try:
+                f0, f1 = int(lo), int(hi or lo)
+            except ValueError:
+                raise CLIError(f"facade: --floors {args.floors!r} is not FIRST-LAST (e.g. 1-2)") from None
+            if not 1 <= f0 <= f1 <= n:
+                raise CLIError(f"facade: --floors {args.floors} is outside block {args.block}'s floors 1-{n}")
+            v0, v1 = (f0 - 1) / n, f1 / n
+            shapes = [dict(s, outline=[[u, round(v0 + v * (v1 - v0), 6)] for u, v in s["outline"]]) for s in shapes]
         before = engine.digest()
         refused = list(cut_openings(engine, entity, args.face, shapes, source="image"))
         engine.finish()
         if len(refused) >= len(shapes) or engine.digest() == before:
-            why = "; ".join(dict.fromkeys(refused)) or "the block did not change"
-            raise CLIError(f"{args.image}: none of the {len(shapes)} shape(s) could be cut into block {args.block} face {args.face}: {why}")
+            more = f" (and {len(refused) - 1} more refused)" if len(refused) > 1 else ""
+            raise CLIError(f"{args.image}: no shape could be cut into block {args.block} face {args.face}: "
+                           f"{refused[0] if refused else 'the block did not change'}{more}")
         report = build_report(engine)
         report["facade_image"] = {"image": os.path.abspath(args.image), "block": args.block, "face": args.face,
                                   "shapes": shapes, "refused": refused}
@@ -366,6 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block", type=int, metavar="N", help="the block's id, as the scene's report.json names it")
     p.add_argument("--face", type=int, metavar="K", help="footprint edge K (from corner K to K+1), from 0")
     p.add_argument("--out", metavar="DIR", help="where the cut scene and its outputs go")
+    p.add_argument("--floors", metavar="FIRST-LAST", help="the sketch shows only these floors (from 1), e.g. 1-2 of a tower")
     p.add_argument("--render", action="store_true")
     p.add_argument("--detect-only", action="store_true", help="print the shapes found (JSON) and stop")
     p.set_defaults(fn=cmd_facade)
