@@ -81,3 +81,67 @@ def test_stairs_deterministic():
     a = S.stairs(GenerateContext(strokes=[wave((0.0, 0.06))], appearance={}, blocks=[blk]))
     b = S.stairs(GenerateContext(strokes=[wave((0.0, 0.06))], appearance={}, blocks=[blk]))
     assert a.mesh.vertices.tobytes() == b.mesh.vertices.tobytes()
+
+
+# ------------------------------------------------------------------------------------------
+# stacked buildings: the facade the stairs were drawn beside, from the floor it starts on
+
+
+def box_mass(bid, x0, z0, x1, z1, base_y, top_y, floors):
+    fp = pg.ensure_ccw(np.array([[x0, z0], [x1, z0], [x1, z1], [x0, z1]], dtype=np.float64))
+    return BlockInfo(bid, "cuboid", "mass", fp, base_y, top_y, {"floors": floors, "top_outline": fp.tolist()})
+
+
+def stack():
+    """A 5-floor block (12 x 8 cm, to 15 cm) and a 4-floor one on its left half, flush with its
+    front (z = +0.04) and left facades, set back from its right one by 6 cm (x = 0)."""
+    low = box_mass(1, -0.06, -0.04, 0.06, 0.04, 0.0, 0.15, 5)
+    up = box_mass(2, -0.06, -0.04, 0.0, 0.04, 0.15, 0.27, 4)
+    return low, up
+
+
+def test_stairs_beside_a_flush_upper_facade_run_down_to_the_ground():
+    low, up = stack()
+    g = S.stairs(GenerateContext(strokes=[wave((-0.03, 0.055), y0=0.16, height=0.1)], appearance={}, blocks=[low, up]))
+    assert_valid_generated(g)
+    assert g.parent == 2 and g.params["attached_to"] == 2 and g.params["starts_on"] is None
+    assert g.base_y == 0.0 and g.top_y >= up.top_y - 1e-6
+    assert g.params["floors"] == 9 and g.params["turns"] == 9
+    # outside both facades it passes
+    for blk in (low, up):
+        assert pg.overlap_area(g.footprint, blk.footprint) < 1e-9
+    # (the first flight's 20 cm slab sits in what carries it)
+    assert g.mesh.vertices[:, 1].min() == pytest.approx(0.0, abs=0.0021)
+
+
+def test_stairs_beside_a_set_back_upper_facade_start_on_the_roof_below():
+    low, up = stack()
+    g = S.stairs(GenerateContext(strokes=[wave((0.015, 0.0), y0=0.16, height=0.1, yaw=np.pi / 2)], appearance={},
+                                 blocks=[low, up]))
+    assert_valid_generated(g)
+    assert g.params["attached_to"] == 2 and g.params["starts_on"] == 1
+    assert g.base_y == up.base_y == low.top_y
+    assert g.params["floors"] == 4
+    assert pg.overlap_area(g.footprint, up.footprint) < 1e-9
+    # they stand on the lower block's roof, within its outline
+    assert pg.overlap_area(g.footprint, low.footprint) == pytest.approx(pg.area_from_above(g.footprint), rel=1e-6)
+    assert g.mesh.vertices[:, 1].min() == pytest.approx(low.top_y, abs=0.0021)
+
+
+def test_stairs_drawn_low_beside_a_stack_serve_the_lower_block():
+    low, up = stack()
+    g = S.stairs(GenerateContext(strokes=[wave((-0.03, 0.055), y0=0.01, height=0.12)], appearance={}, blocks=[up, low]))
+    assert_valid_generated(g)
+    assert g.params["attached_to"] == 1 and g.base_y == 0.0 and g.params["floors"] == 5
+    assert g.top_y == pytest.approx(low.top_y, abs=0.02)
+
+
+def test_stairs_clear_a_lower_block_that_reaches_further_out():
+    """An upper block set back 1 cm from the lower one's front: stairs drawn beside it, mostly
+    off the lower roof, run to the ground and stand clear of the lower block's facade too."""
+    low = box_mass(1, -0.06, -0.04, 0.06, 0.04, 0.0, 0.15, 5)
+    up = box_mass(2, -0.06, -0.04, 0.0, 0.03, 0.15, 0.27, 4)
+    g = S.stairs(GenerateContext(strokes=[wave((-0.03, 0.045), y0=0.16, height=0.1)], appearance={}, blocks=[low, up]))
+    assert_valid_generated(g)
+    assert g.params["attached_to"] == 2 and g.base_y == 0.0
+    assert pg.overlap_area(g.footprint, low.footprint) < 1e-9 and g.footprint[:, 1].min() >= 0.04 - 1e-9
