@@ -127,7 +127,7 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
     wall = wall_of(p)
     dims = _dims(engine, p, wall)
     floors, ground = _floors(p), _on_ground(p, e)
-    made, cuts, refused = [], [], []
+    made, cuts, adds, refused = [], [], [], []
     for i, w in enumerate(wanted):
         face = int(w["face"])
         try:
@@ -143,7 +143,9 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
             others = [_metric(wall, face, o) for o in ops.items + made if wall.run_of[int(o.face) % wall.n] == run]
             why = og.problems(wall, face, xy, kind, dims, floors, others)
             if why is None:
-                cuts += og.cutters(wall, face, xy, kind, dims)
+                plug, shave = og.plugs(p.mesh, wall, face, xy, dims)
+                adds += plug
+                cuts += shave + og.cutters(wall, face, xy, kind, dims)
         except og.OpeningError as err:
             why = str(err)
         if why is not None:
@@ -154,7 +156,7 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
     if not made:
         return None, refused, []
     try:
-        mesh = og.cut(p.mesh, cuts)
+        mesh = og.cut(p.mesh, cuts, adds)
     except og.OpeningError as err:
         return None, refused + [(i, str(err)) for i in range(len(wanted)) if i not in {r[0] for r in refused}], []
     before = list(ops.items)
@@ -168,11 +170,14 @@ def recut(engine, p: Primitive, items: list[Opening], mesh, params, footprint, b
         return mesh
     wall = og.Wall.of_block(params, footprint, base_y, top_y)
     dims = _dims(engine, p, wall, appearance)
-    cuts = []
+    cuts, adds = [], []
     for o in items:
         f = int(o.face) % wall.n
-        cuts += og.cutters(wall, f, _metric(wall, f, o), o.kind, dims)
-    return og.cut(mesh, cuts)
+        xy = _metric(wall, f, o)
+        plug, shave = og.plugs(mesh, wall, f, xy, dims)
+        adds += plug
+        cuts += shave + og.cutters(wall, f, xy, o.kind, dims)
+    return og.cut(mesh, cuts, adds)
 
 
 def cut_loops(engine, req: OpeningRequest) -> None:

@@ -45,7 +45,7 @@ MIN_LOOP = 0.006  # m: smaller loops are not openings (a dot, a tremor)
 DOOR_BAND = 0.05  # bottom within 5% of the facade height of the wall's bottom: a door (paper §3.1)
 CIRCLE_SIDES = 40
 MIN_OPENING_M = 0.3  # real metres: narrower or lower openings are refused
-FRAME_M = 0.08  # real metres: frame width
+FRAME_M = 0.12  # real metres: frame width
 DOOR_SILL_M = 0.3  # real metres: how far a door's cutter reaches below the wall (no bottom frame)
 
 
@@ -196,7 +196,8 @@ def _has_corner(poly) -> bool:
 
 def loop_on_wall(wall: Wall, pts) -> dict | None:
     """Where a closed loop (3-D points in the block's coordinates) lies on the wall, or None when
-    it is not drawn on it: {face, uv (N, 2), spread (m off the wall, 90th percentile)}."""
+    it is not drawn on it: {face, xy (N, 2) wall metres relative to that face, spread (m off
+    the wall, 90th percentile)}."""
     p = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
     if len(p) < 4:
         return None
@@ -377,6 +378,7 @@ class Dims:
     out: float
     sill: float
     min_size: float
+    scale: float = 100.0  # real metres per workspace metre, for the reasons' sizes
 
     @classmethod
     def of(cls, wall_kind: str, scale: float, wall: Wall) -> "Dims":
@@ -384,7 +386,7 @@ class Dims:
         real = WALLS.get(wall_kind, WALLS["brick"])["depth"]
         depth = min(real / scale, 0.08 * wall.H, 0.25 * float(np.min(wall.len_mid[wall.len_mid > 0], initial=np.inf)))
         return cls(depth=depth, frame=FRAME_M / scale, frame_depth=0.45 * depth, out=max(0.5 / scale, 2 * depth),
-                   sill=DOOR_SILL_M / scale, min_size=MIN_OPENING_M / scale)
+                   sill=DOOR_SILL_M / scale, min_size=MIN_OPENING_M / scale, scale=scale)
 
 
 # -- what stops an opening -------------------------------------------------------------------
@@ -403,19 +405,23 @@ def problems(wall: Wall, face: int, xy: np.ndarray, kind: str, dims: Dims, floor
     m = dims.frame
     room_w = x_hi - x_lo - 2 * m
     room_h = S - m - (0.0 if kind == "door" else m)
+    k = dims.scale  # reasons in real metres, as the user thinks of the building
+
+    def m2(a, b):
+        return f"{a * k:.1f} x {b * k:.1f} m"
+
     if w > room_w or h > room_h:
-        return (f"larger than its wall: {w:.3f} x {h:.3f} m on a {x_hi - x_lo:.3f} x {S:.3f} m facade "
-                f"(it must fit inside, with {m:.3f} m for the frame)")
+        return f"larger than its wall: {m2(w, h)} on a {m2(x_hi - x_lo, S)} facade (with room for its frame)"
     if lo[0] < x_lo + m or hi[0] > x_hi - m or hi[1] > S - m or (kind != "door" and lo[1] < m):
         return "reaches past the edge of its wall (move it inside, leaving room for the frame)"
     if min(w, h) < dims.min_size:
-        return f"too small: {w:.3f} x {h:.3f} m (at least {dims.min_size:.3f} m each way)"
+        return f"too small: {m2(w, h)} (at least {dims.min_size * k:.1f} m each way)"
     if floors > 1:
         fh = S / floors
         for i in range(1, floors):
             yl = i * fh
             if lo[1] < yl - 1e-9 and hi[1] > yl + 1e-9:
-                return f"crosses the floor slab between floors {i} and {i + 1} (at {yl:.3f} m up the wall)"
+                return f"crosses the floor slab between floors {i} and {i + 1} ({yl * k:.1f} m up the wall)"
     me = Polygon(xy)
     for j, o in enumerate(others):
         if me.distance(Polygon(o)) < m:
@@ -464,7 +470,8 @@ def cutters(wall: Wall, face: int, xy: np.ndarray, kind: str, dims: Dims) -> lis
     pane = GLASS if kind == "window" else FRAME
     zf = -(dims.depth - dims.frame_depth)
     out = []
-    for outline, z0, back, side in ((outer, zf, FRAME, WALL), (inner, -dims.depth, pane, FRAME)):
+    # reveals frame-coloured as the facade grammar's windows; the ring in the recess is the frame
+    for outline, z0, back, side in ((outer, zf, FRAME, FRAME), (inner, -dims.depth, pane, FRAME)):
         V, F, mats = _prism(outline, z0, dims.out, back, side, refine)
         uvv = wall.from_metric(face, V[:, :2])
         P = wall.point(face, uvv[:, 0], uvv[:, 1]) + V[:, 2:3] * wall.normal(face, uvv[:, 0])
@@ -472,28 +479,86 @@ def cutters(wall: Wall, face: int, xy: np.ndarray, kind: str, dims: Dims) -> lis
     return out
 
 
-def cut(mesh: Mesh, cuts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> Mesh:
-    """`mesh` minus the cutters, every output face keeping its material (manifold3d keeps each
-    input triangle's face id through the boolean). Raises OpeningError when it fails."""
-    if not cuts:
+PLUG_DEPTH_M = 0.6  # real metres: recesses at most this deep behind the wall are filled by a plug
+
+
+def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tuple[list, list]:
+    """What replaces the facade grammar's windows and doors that a new opening touches: solids to
+    add (filling their recesses flush with the wall) and to subtract (shaving their raised frames
+    and sills off), so the sketched opening replaces them instead of merging with them. Found as
+    the frame- and glass-coloured faces near the wall's plane; courses running along the whole
+    facade (sills, cornices, plinth) are not windows and stay. Flat facades only: ([], [])
+    elsewhere."""
+    uv = wall.from_metric(face, xy)
+    if np.floor(uv[:, 0].min()) != np.floor(uv[:, 0].max() - 1e-9) or not len(mesh.faces):
+        return [], []
+    sel = np.nonzero(np.isin(mesh.materials, (GLASS, FRAME)))[0]
+    if not len(sel):
+        return [], []
+    mine = Polygon(xy).buffer(0.5 * dims.frame)
+    tri = mesh.vertices.astype(np.float64)[mesh.faces[sel]]  # (T, 3, 3)
+    a = wall.on_planes(tri.reshape(-1, 3), [face])
+    t, v, d = (a[k][0].reshape(-1, 3) for k in ("t", "v", "d"))
+    deep = PLUG_DEPTH_M / dims.scale
+    xyv = wall.to_metric(face, np.column_stack([t.reshape(-1), v.reshape(-1)])).reshape(-1, 3, 2)
+    reach = 2.0 / dims.scale  # windows are a few metres across: look that far around the new one
+    lo, hi = np.array(mine.bounds[:2]) - reach, np.array(mine.bounds[2:]) + reach
+    keep = ((np.abs(d).max(1) < deep) & (t.min(1) > -1e-6) & (t.max(1) < 1 + 1e-6)
+            & (xyv[..., 0].max(1) >= lo[0]) & (xyv[..., 0].min(1) <= hi[0])
+            & (xyv[..., 1].max(1) >= lo[1]) & (xyv[..., 1].min(1) <= hi[1]))
+    keep &= np.abs(np.cross(xyv[:, 1] - xyv[:, 0], xyv[:, 2] - xyv[:, 0])) > 1e-14  # not edge-on
+    if not keep.any():
+        return [], []
+    found = shapely.union_all([Polygon(q) for q in xyv[keep]]).buffer(1e-9)
+    W = float(wall.len_mid[face])
+    S = float(wall.slant[face])
+    adds, shaves = [], []
+    for g in getattr(found, "geoms", [found]):
+        x0, y0, x1, y1 = g.bounds
+        if g.geom_type != "Polygon" or not g.intersects(mine) or x1 - x0 > 0.6 * W or y1 - y0 > 0.8 * S:
+            continue
+        ring = ccw(np.asarray(g.envelope.buffer(0.3 * dims.frame, join_style="mitre").exterior.coords)[:-1])
+        for z0, z1, into in ((-deep, 0.0, adds), (0.0, dims.out, shaves)):
+            V2, F2, _m = _prism(ring, z0, z1, WALL, WALL, None)
+            uvv = wall.from_metric(face, V2[:, :2])
+            P = wall.point(face, uvv[:, 0], uvv[:, 1]) + V2[:, 2:3] * wall.normal(face, uvv[:, 0])
+            into.append((P, F2, np.full(len(F2), WALL)))
+    return adds, shaves
+
+
+def cut(mesh: Mesh, cuts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], adds=()) -> Mesh:
+    """`mesh` with `adds` united and the cutters subtracted, every output face keeping its
+    material (manifold3d keeps each input triangle's face id through the booleans). Raises
+    OpeningError when it fails."""
+    if not cuts and not adds:
         return mesh
     mats = [np.asarray(mesh.materials, dtype=np.int64)]
-    solids = []
     start = len(mesh.faces)
+
+    def solid(V, F):
+        nonlocal start
+        m = csg.M(m3.Mesh(vert_properties=np.ascontiguousarray(V, dtype=np.float32),
+                          tri_verts=np.ascontiguousarray(F, dtype=np.uint32),
+                          face_id=np.arange(start, start + len(F), dtype=np.uint32)))
+        start += len(F)
+        if m.status() != m3.Error.NoError:
+            raise OpeningError(f"invalid solid for the cut: {m.status().name}")
+        return m
+
     try:
-        solids.append(csg.M(m3.Mesh(vert_properties=np.ascontiguousarray(mesh.vertices, dtype=np.float32),
-                                    tri_verts=np.ascontiguousarray(mesh.faces, dtype=np.uint32),
-                                    face_id=np.arange(start, dtype=np.uint32))))
-        for V, F, m in cuts:
-            solids.append(csg.M(m3.Mesh(vert_properties=np.ascontiguousarray(V, dtype=np.float32),
-                                        tri_verts=np.ascontiguousarray(F, dtype=np.uint32),
-                                        face_id=np.arange(start, start + len(F), dtype=np.uint32))))
+        start = 0
+        body = solid(mesh.vertices, mesh.faces)
+        plus = []
+        for V, F, m in adds:
+            plus.append(solid(V, F))
             mats.append(np.asarray(m, dtype=np.int64))
-            start += len(F)
-        for s in solids:
-            if s.status() != m3.Error.NoError:
-                raise OpeningError(f"invalid solid for the cut: {s.status().name}")
-        res = csg.M.batch_boolean(solids, m3.OpType.Subtract)
+        minus = []
+        for V, F, m in cuts:
+            minus.append(solid(V, F))
+            mats.append(np.asarray(m, dtype=np.int64))
+        if plus:
+            body = csg.M.batch_boolean([body] + plus, m3.OpType.Add)
+        res = csg.M.batch_boolean([body] + minus, m3.OpType.Subtract) if minus else body
         mm = res.to_mesh()
     except csg.MANIFOLD_ERRORS as e:
         raise OpeningError(f"the cut failed: {e or type(e).__name__}") from None
