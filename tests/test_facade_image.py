@@ -258,16 +258,21 @@ def test_without_opencv_the_error_says_what_to_install(monkeypatch):
 # -- the command ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
-    """One cuboid, 15 m across and 20 m high at the default 1:100, built by the `sketch` command."""
+    """Built by the `sketch` command: a 2-floor cuboid 15 m across (7 m high at the default
+    1:100) and beside it a 20 m tower. Returns (scene path, the report's two blocks)."""
     from buildingsketch.engine.bench.harness import template_strokes
     from buildingsketch.engine.cli import main
 
     d = tmp_path_factory.mktemp("facade_scene")
-    tower = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.2)
-    (d / "in.json").write_text(json.dumps({"blocks": [{"strokes": [s.tolist() for s in tower]}]}))
+    low = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.07, outline_only=True)
+    tower = template_strokes("cuboid", 5, at=(0.4, 0.0), size=0.1, top=0.2, outline_only=True)
+    (d / "in.json").write_text(json.dumps({"blocks": [{"strokes": [s.tolist() for s in low]},
+                                                      {"strokes": [s.tolist() for s in tower]}]}))
     assert main(["sketch", str(d / "in.json"), "--out", str(d / "out")]) == 0
     rep = json.loads((d / "out" / "report.json").read_text())
-    return str(d / "out" / "scene.bsscene"), rep["blocks"][0]
+    assert [(b["type"], b["floors"]) for b in rep["blocks"]][0] == ("cuboid", 2), rep["blocks"]
+    assert rep["blocks"][1]["floors"] >= 6
+    return str(d / "out" / "scene.bsscene"), rep["blocks"][0], rep["blocks"][1]
 
 
 def _cli(capsys, *argv):
@@ -285,9 +290,10 @@ def test_detect_only_prints_the_shapes(capsys):
     assert json.loads(out)["shapes"] == fi.detect_shapes(path)
 
 
-@pytest.mark.parametrize("case", ["corrupt", "empty", "no_shapes", "no_block", "no_face", "not_a_scene"])
+@pytest.mark.parametrize("case", ["corrupt", "empty", "no_shapes", "no_block", "no_face", "not_a_scene", "all_refused",
+                                  "bad_floors"])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, scene, case):
-    path, block = scene
+    path, block, _ = scene
     image = str(FACADES / "clean_two_floors.png")
     bid, face = block["id"], 0
     if case == "corrupt":
@@ -303,51 +309,80 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, scene
         bid = 999
     elif case == "no_face":
         face = len(block["footprint"])
-    else:
+    elif case == "not_a_scene":
         path = image
+    elif case == "all_refused":  # a two-storey sketch over a 7-storey tower: every opening crosses a slab
+        bid = scene[2]["id"]
+    extra = ["--floors", "2-3"] if case == "bad_floors" else []
     out = tmp_path / "out"
     before = open(path, "rb").read()
-    rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(bid), "--face", str(face), "--out", str(out))
+    rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(bid), "--face", str(face),
+                           "--out", str(out), *extra)
     assert rc == 2, (stdout, err)
     assert err.count("\n") == 1 and err.startswith("buildingsketch: error: "), err
     assert not out.exists()
     assert open(path, "rb").read() == before  # the input scene is untouched
 
 
-def _cut_openings_landed() -> bool:
+def _openings(scene_path, entry):
+    """The openings stored with the block made by `entry` in a saved scene."""
+    from buildingsketch.components import Openings
+    from buildingsketch.engine.io.scene import load_scene
+
+    eng = load_scene(scene_path)
+    try:
+        e = next(e for e, p in eng.blocks() if p.entry == entry)
+        return list(eng.component(e, Openings).items), eng.digest()
+    finally:
+        eng.close()
+
+
+def test_the_command_cuts_the_sketch_into_the_facade(tmp_path, capsys, scene):
+    path, block, _ = scene
+    out = tmp_path / "out"
+    image = str(FACADES / "clean_two_floors.png")
+    rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(block["id"]), "--face", "1",
+                           "--out", str(out))
+    assert rc == 0, (stdout, err)
+    assert "9 of 9 opening(s)" in stdout and err == ""
+    for f in ("scene.bsscene", "model.glb", "model.obj", "model.mtl", "report.json", "facade_detected.png"):
+        assert (out / f).is_file(), f
+    assert not [p for p in os.listdir(out) if p.startswith(".")]  # no staging folder left behind
+    rep = json.loads((out / "report.json").read_text())
+    b = next(b for b in rep["blocks"] if b["entry"] == block["entry"])
+    assert b["watertight"] and b["triangles"] > block["triangles"]
+    cut = [o for o in b["openings"] if o["source"] == "image"]
+    assert sorted((o["kind"], o["shape"], o["face"]) for o in cut) == sorted([("window", "rect", 1)] * 8 + [("door", "rect", 1)])
+    # the openings sit where they were drawn, in the facade's own coordinates
+    items, _ = _openings(str(out / "scene.bsscene"), block["entry"])
+    truth = [dict(t, center=t["center"]) for t in _truth("clean_two_floors")]
+    found = [{"shape": o.shape, "kind": o.kind, "outline": o.outline} for o in items if o.source == "image"]
+    _match(found, truth, 0.02)
+    # the input scene is untouched: it still has no openings
+    assert _openings(path, block["entry"])[0] == []
+
+
+def test_floors_put_a_short_sketch_on_a_tall_block(tmp_path, capsys, scene):
+    path, _, tower = scene
+    out = tmp_path / "out"
+    rc, stdout, err = _cli(capsys, "facade", str(FACADES / "hand_drawn.png"), "--scene", path, "--block", str(tower["id"]),
+                           "--face", "0", "--floors", "1-2", "--out", str(out))
+    assert rc == 0, (stdout, err)
+    items, _ = _openings(str(out / "scene.bsscene"), tower["entry"])
+    n = tower["floors"]
+    found = [{"shape": o.shape, "kind": o.kind, "outline": o.outline} for o in items if o.source == "image"]
+    assert len(found) == 8
+    truth = [dict(t, bbox=[t["bbox"][0], t["bbox"][1] * 2 / n, t["bbox"][2], t["bbox"][3] * 2 / n],
+                  center=[t["center"][0], t["center"][1] * 2 / n]) for t in _truth("hand_drawn")]
+    _match(found, truth, 0.02)
+
+
+def test_without_the_openings_core_the_command_says_so(tmp_path, capsys, scene, monkeypatch):
     from buildingsketch.engine import actions
 
-    return hasattr(actions, "cut_openings")
-
-
-def test_without_cut_openings_the_command_says_so(tmp_path, capsys, scene):
-    if _cut_openings_landed():
-        pytest.skip("cut_openings is present: the end-to-end test below covers the command")
-    path, block = scene
+    monkeypatch.delattr(actions, "cut_openings")
+    path, block, _ = scene
     rc, _, err = _cli(capsys, "facade", str(FACADES / "clean_two_floors.png"), "--scene", path,
                       "--block", str(block["id"]), "--face", "0", "--out", str(tmp_path / "out"))
     assert rc == 2 and "cut_openings" in err and err.count("\n") == 1
     assert not (tmp_path / "out").exists()
-
-
-def test_the_command_cuts_the_sketch_into_the_facade(tmp_path, capsys, scene):
-    if not _cut_openings_landed():
-        pytest.skip("engine.actions.cut_openings (the openings core) has not landed yet")
-    path, block = scene
-    out = tmp_path / "out"
-    image = str(FACADES / "clean_two_floors.png")
-    rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(block["id"]), "--face", "0",
-                           "--out", str(out))
-    assert rc == 0, (stdout, err)
-    for f in ("scene.bsscene", "model.glb", "model.obj", "report.json", "facade_detected.png"):
-        assert (out / f).is_file(), f
-    assert not [p for p in os.listdir(out) if p.startswith(".")]  # no staging left behind
-    rep = json.loads((out / "report.json").read_text())
-    b = next(b for b in rep["blocks"] if b["entry"] == block["entry"])
-    assert b["watertight"]
-    cut = [o for o in b.get("openings", []) if o.get("source") == "image"]
-    assert len(cut) == 9 - len(rep["facade_image"]["refused"])
-    assert sorted(o["kind"] for o in cut) == sorted(s["kind"] for s in rep["facade_image"]["shapes"]
-                                                   )[: len(cut)] or len(cut) == 9
-    assert all(o["face"] == 0 for o in cut)
-    assert b["triangles"] > block["triangles"]
