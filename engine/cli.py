@@ -228,6 +228,7 @@ def cmd_facade(args) -> int:
         return 0
     if not shapes:
         raise CLIError(f"{args.image}: no closed shapes found in the sketch (nothing to cut)")
+    found = shapes  # as detected, in the sketch's own coordinates
     missing = [f for f, v in (("--scene", args.scene), ("--block", args.block), ("--face", args.face), ("--out", args.out)) if v is None]
     if missing:
         raise CLIError(f"facade: {', '.join(missing)} needed to cut the shapes (or --detect-only to list them)")
@@ -258,16 +259,32 @@ def cmd_facade(args) -> int:
                 raise CLIError(f"facade: --floors {args.floors} is outside block {args.block}'s floors 1-{n}")
             v0, v1 = (f0 - 1) / n, f1 / n
             shapes = [dict(s, outline=[[u, round(v0 + v * (v1 - v0), 6)] for u, v in s["outline"]]) for s in shapes]
+        face, edges = args.face, [args.face]
+        try:  # round windows stay round on a wall of another aspect than the sketch
+            from buildingsketch.engine.geometry.openings import Wall
+
+            p = engine.component(entity, Primitive)
+            wall = Wall.of_block(p.params, p.footprint, p.base_y, p.top_y)
+        except Exception:  # no walls: cut_openings says why below
+            wall = None
+        if wall is not None:
+            if args.whole_facade:  # the run of edges through K, from its first (or from K round a loop)
+                run = wall.runs[int(wall.run_of[face])]
+                edges = list(run) if len(run) < wall.n else [(face + i) % wall.n for i in range(wall.n)]
+                face = edges[0]
+            lengths = [float(wall.len_mid[e]) for e in edges]
+            shapes = facade_image.round_circles(shapes, sum(lengths) / float(wall.slant[face]))
+            shapes = facade_image.spread_over(shapes, lengths)
         before = engine.digest()
-        refused = list(cut_openings(engine, entity, args.face, shapes, source="image"))
+        refused = list(cut_openings(engine, entity, face, shapes, source="image"))
         engine.finish()
         if len(refused) >= len(shapes) or engine.digest() == before:
             more = f" (and {len(refused) - 1} more refused)" if len(refused) > 1 else ""
             raise CLIError(f"{args.image}: no shape could be cut into block {args.block} face {args.face}: "
                            f"{refused[0] if refused else 'the block did not change'}{more}")
         report = build_report(engine)
-        report["facade_image"] = {"image": os.path.abspath(args.image), "block": args.block, "face": args.face,
-                                  "shapes": shapes, "refused": refused}
+        report["facade_image"] = {"image": os.path.abspath(args.image), "block": args.block, "face": face,
+                                  "edges": edges, "shapes": found, "refused": refused}
         try:
             os.makedirs(args.out, exist_ok=True)
             stage = tempfile.mkdtemp(prefix=".facade-", dir=args.out)
@@ -277,7 +294,7 @@ def cmd_facade(args) -> int:
             lost = write_outputs(engine, stage, args.render, report)
             import cv2
 
-            cv2.imwrite(os.path.join(stage, "facade_detected.png"), facade_image.annotate(args.image, shapes))
+            cv2.imwrite(os.path.join(stage, "facade_detected.png"), facade_image.annotate(args.image, found))
             for name in sorted(os.listdir(stage)):
                 os.replace(os.path.join(stage, name), os.path.join(args.out, name))
         except OSError as e:
@@ -285,9 +302,10 @@ def cmd_facade(args) -> int:
         finally:
             shutil.rmtree(stage, ignore_errors=True)
         kinds = [s["kind"] for s in shapes]
+        where = f"face {face}" if len(edges) == 1 else f"the facade of edges {edges[0]}-{edges[-1]}"
         print(f"{len(shapes) - len(refused)} of {len(shapes)} opening(s) from {args.image} "
               f"({kinds.count('window')} window(s), {kinds.count('door')} door(s)) cut into block {args.block} "
-              f"face {args.face}; outputs in {args.out}/ (the block is #{entity} there)")
+              f"{where}; outputs in {args.out}/ (the block is #{entity} there)")
         for r in refused:
             print(f"  refused: {r}")
         for m in lost:
@@ -378,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--block", type=int, metavar="N", help="the block's id, as the scene's report.json names it")
     p.add_argument("--face", type=int, metavar="K", help="footprint edge K (from corner K to K+1), from 0")
     p.add_argument("--out", metavar="DIR", help="where the cut scene and its outputs go")
+    p.add_argument("--whole-facade", action="store_true",
+                   help="the sketch spans the whole facade through edge K (edges meeting at under 25 degrees, e.g. a curved wall)")
     p.add_argument("--floors", metavar="FIRST-LAST", help="the sketch shows only these floors (from 1), e.g. 1-2 of a tower")
     p.add_argument("--render", action="store_true")
     p.add_argument("--detect-only", action="store_true", help="print the shapes found (JSON) and stop")
