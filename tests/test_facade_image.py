@@ -266,13 +266,15 @@ def scene(tmp_path_factory):
     d = tmp_path_factory.mktemp("facade_scene")
     low = template_strokes("cuboid", 3, at=(0.0, 0.0), size=0.15, top=0.07, outline_only=True)
     tower = template_strokes("cuboid", 5, at=(0.4, 0.0), size=0.1, top=0.2, outline_only=True)
+    drum = template_strokes("cylinder", 2, at=(-0.4, 0.0), size=0.12, top=0.07, outline_only=True)
     (d / "in.json").write_text(json.dumps({"blocks": [{"strokes": [s.tolist() for s in low]},
-                                                      {"strokes": [s.tolist() for s in tower]}]}))
+                                                      {"strokes": [s.tolist() for s in tower]},
+                                                      {"strokes": [s.tolist() for s in drum]}]}))
     assert main(["sketch", str(d / "in.json"), "--out", str(d / "out")]) == 0
     rep = json.loads((d / "out" / "report.json").read_text())
     assert [(b["type"], b["floors"]) for b in rep["blocks"]][0] == ("cuboid", 2), rep["blocks"]
-    assert rep["blocks"][1]["floors"] >= 6
-    return str(d / "out" / "scene.bsscene"), rep["blocks"][0], rep["blocks"][1]
+    assert rep["blocks"][1]["floors"] >= 6 and rep["blocks"][2]["type"] == "cylinder"
+    return str(d / "out" / "scene.bsscene"), rep["blocks"][0], rep["blocks"][1], rep["blocks"][2]
 
 
 def _cli(capsys, *argv):
@@ -293,7 +295,7 @@ def test_detect_only_prints_the_shapes(capsys):
 @pytest.mark.parametrize("case", ["corrupt", "empty", "no_shapes", "no_block", "no_face", "not_a_scene", "all_refused",
                                   "bad_floors"])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, scene, case):
-    path, block, _ = scene
+    path, block, *_ = scene
     image = str(FACADES / "clean_two_floors.png")
     bid, face = block["id"], 0
     if case == "corrupt":
@@ -338,7 +340,7 @@ def _openings(scene_path, entry):
 
 
 def test_the_command_cuts_the_sketch_into_the_facade(tmp_path, capsys, scene):
-    path, block, _ = scene
+    path, block, *_ = scene
     out = tmp_path / "out"
     image = str(FACADES / "clean_two_floors.png")
     rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(block["id"]), "--face", "1",
@@ -363,7 +365,7 @@ def test_the_command_cuts_the_sketch_into_the_facade(tmp_path, capsys, scene):
 
 
 def test_floors_put_a_short_sketch_on_a_tall_block(tmp_path, capsys, scene):
-    path, _, tower = scene
+    path, _, tower, _ = scene
     out = tmp_path / "out"
     rc, stdout, err = _cli(capsys, "facade", str(FACADES / "hand_drawn.png"), "--scene", path, "--block", str(tower["id"]),
                            "--face", "0", "--floors", "1-2", "--out", str(out))
@@ -374,15 +376,65 @@ def test_floors_put_a_short_sketch_on_a_tall_block(tmp_path, capsys, scene):
     assert len(found) == 8
     truth = [dict(t, bbox=[t["bbox"][0], t["bbox"][1] * 2 / n, t["bbox"][2], t["bbox"][3] * 2 / n],
                   center=[t["center"][0], t["center"][1] * 2 / n]) for t in _truth("hand_drawn")]
-    _match(found, truth, 0.02)
+    rest = [t for t in truth if t["shape"] != "circle"]
+    _match([f for f in found if f["shape"] != "circle"], rest, 0.02)
+    # the round window keeps its centre and is round on the wall, not stretched with the sketch
+    (circle,) = [f for f in found if f["shape"] == "circle"]
+    (want,) = [t for t in truth if t["shape"] == "circle"]
+    bb = _bbox(circle["outline"])
+    assert np.abs((bb[:2] + bb[2:]) / 2 - want["center"]).max() < 0.01
+    wall_w = np.linalg.norm(np.subtract(*np.asarray(tower["footprint"])[:2])) * 1.0
+    width_m, height_m = (bb[2] - bb[0]) * wall_w, (bb[3] - bb[1]) * tower["height"]
+    assert width_m == pytest.approx(height_m, rel=0.03)
+
+
+def test_round_circles_keeps_centre_and_area_on_the_wall():
+    a = np.linspace(0, 2 * np.pi, 48, endpoint=False)
+    circ = {"shape": "circle", "kind": "window", "outline": np.c_[0.5 + 0.1 * np.cos(a), 0.4 + 0.1 * np.sin(a)].tolist()}
+    rect = {"shape": "rect", "kind": "window", "outline": [[0.1, 0.1], [0.2, 0.1], [0.2, 0.3], [0.1, 0.3]]}
+    c2, r2 = fi.round_circles([circ, rect], aspect=2.0)  # a wall twice as wide as high
+    assert r2 == rect
+    o = np.asarray(c2["outline"])
+    w, h = np.ptp(o[:, 0]) * 2.0, np.ptp(o[:, 1])  # in wall heights
+    assert w == pytest.approx(h, rel=1e-3)
+    assert np.allclose((o.min(0) + o.max(0)) / 2, [0.5, 0.4], atol=1e-3)
+    area = lambda p: 0.5 * abs(np.dot(p[:, 0], np.roll(p[:, 1], -1)) - np.dot(p[:, 1], np.roll(p[:, 0], -1)))  # noqa: E731
+    assert area(o) == pytest.approx(area(np.asarray(circ["outline"])), rel=0.01)
 
 
 def test_without_the_openings_core_the_command_says_so(tmp_path, capsys, scene, monkeypatch):
     from buildingsketch.engine import actions
 
     monkeypatch.delattr(actions, "cut_openings")
-    path, block, _ = scene
+    path, block, *_ = scene
     rc, _, err = _cli(capsys, "facade", str(FACADES / "clean_two_floors.png"), "--scene", path,
                       "--block", str(block["id"]), "--face", "0", "--out", str(tmp_path / "out"))
     assert rc == 2 and "cut_openings" in err and err.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_spread_over_keeps_proportions_along_several_walls():
+    sq = {"shape": "rect", "kind": "window", "outline": [[0.25, 0.2], [0.5, 0.2], [0.5, 0.4], [0.25, 0.4]]}
+    (out,) = fi.spread_over([sq], [1.0, 3.0])  # 1 m then 3 m: u 0.25 is the end of the first wall
+    assert [round(u, 6) for u, _ in out["outline"]] == [1.0, round(1 + 1 / 3, 6), round(1 + 1 / 3, 6), 1.0]
+    assert [v for _, v in out["outline"]] == [0.2, 0.2, 0.4, 0.4]
+    assert fi.spread_over([sq], [2.0]) == [sq]
+
+
+def test_whole_facade_wraps_the_sketch_round_a_drum(tmp_path, capsys, scene):
+    """A cylinder's wall is one facade of many short edges: with --whole-facade the sketch
+    spans all of them, where a single edge (a few tens of centimetres) could hold nothing."""
+    path, *_, drum = scene
+    image = str(FACADES / "clean_two_floors.png")
+    rc, _, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(drum["id"]), "--face", "0",
+                      "--out", str(tmp_path / "one_edge"))
+    assert rc == 2 and "no shape could be cut" in err and not (tmp_path / "one_edge").exists()
+    out = tmp_path / "out"
+    rc, stdout, err = _cli(capsys, "facade", image, "--scene", path, "--block", str(drum["id"]), "--face", "0",
+                           "--whole-facade", "--out", str(out))
+    assert rc == 0, (stdout, err)
+    items, _ = _openings(str(out / "scene.bsscene"), drum["entry"])
+    n = len(drum["footprint"])
+    us = np.concatenate([np.asarray(o.outline)[:, 0] for o in items if o.source == "image"])
+    assert len([o for o in items if o.source == "image"]) >= 8
+    assert us.min() < 0.15 * n and us.max() > 0.85 * n  # round the whole drum, as drawn across the sheet

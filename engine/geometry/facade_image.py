@@ -491,3 +491,41 @@ def annotate(image, shapes: list[dict]) -> np.ndarray:
         cv2.putText(img, s["shape"], (int(x) + 3, int(y) + 14 * thick // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX,
                     0.4 * thick / 2 + 0.1, colour, max(1, thick // 2), cv2.LINE_AA)
     return img
+
+
+def round_circles(shapes: list[dict], aspect: float) -> list[dict]:
+    """The shapes for a wall `aspect` times as wide as high: u, v stretch the sketch to the
+    wall, which would make a round window an ellipse, so circles are made round again there
+    (same centre, same area on the wall). Other shapes stretch with the wall."""
+    if not (aspect > 0 and math.isfinite(aspect)):
+        return shapes
+    out = []
+    for s in shapes:
+        if s.get("shape") != "circle":
+            out.append(s)
+            continue
+        uv = np.asarray(s["outline"], dtype=np.float64)
+        c = (uv.min(axis=0) + uv.max(axis=0)) / 2
+        r = math.sqrt(abs(_signed_area(uv)) * aspect / math.pi)  # in wall heights
+        a = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS, endpoint=False)
+        pts = np.stack([c[0] + r / aspect * np.cos(a), c[1] + r * np.sin(a)], axis=1)
+        out.append(dict(s, outline=[[round(float(u), 4), round(float(v), 4)] for u, v in pts]))
+    return out
+
+
+def spread_over(shapes: list[dict], lengths) -> list[dict]:
+    """The shapes for a sketch that spans several consecutive walls of these lengths (a curved
+    facade is many short footprint edges): u in [0, 1] of the whole span becomes the openings'
+    face units, where u = i + t is fraction t of the i-th wall (docs/openings.md), so each
+    shape keeps its proportions along the span."""
+    lengths = np.asarray(lengths, dtype=np.float64)
+    if len(lengths) <= 1:
+        return shapes
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    idx = np.arange(len(cum), dtype=np.float64)
+    out = []
+    for s in shapes:
+        uv = np.asarray(s["outline"], dtype=np.float64)
+        u = np.interp(uv[:, 0] * cum[-1], cum, idx)
+        out.append(dict(s, outline=[[round(float(a), 6), float(b)] for a, b in zip(u, uv[:, 1])]))
+    return out
