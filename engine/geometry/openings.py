@@ -132,10 +132,14 @@ class Wall:
         return nn / np.linalg.norm(nn, axis=1, keepdims=True)
 
     def _cum(self, face: int) -> np.ndarray:
-        """x (metres along the wall at mid-height) of u = -n .. n, relative to vertex `face`."""
+        """x (metres along the wall at mid-height) of u = -n .. n, relative to vertex `face`.
+        Past the ends of its facade, u goes on in the end walls' own lengths (the wall's plane
+        extended, not the next facade round the corner)."""
         n = self.n
-        ahead = self.len_mid[(face + np.arange(n)) % n]
-        behind = self.len_mid[(face - 1 - np.arange(n)) % n]
+        lo, hi = self.run_span(face)
+        k = np.arange(n)
+        ahead = self.len_mid[(face + np.minimum(k, hi - 1).astype(np.int64)) % n]
+        behind = self.len_mid[(face - 1 - np.minimum(k, -lo - 1).astype(np.int64)) % n]
         return np.concatenate([-np.cumsum(behind)[::-1], [0.0], np.cumsum(ahead)])
 
     def to_metric(self, face: int, uv) -> np.ndarray:
@@ -496,28 +500,48 @@ def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tupl
     if not len(sel):
         return [], []
     mine = Polygon(xy).buffer(0.5 * dims.frame)
-    tri = mesh.vertices.astype(np.float64)[mesh.faces[sel]]  # (T, 3, 3)
-    a = wall.on_planes(tri.reshape(-1, 3), [face])
-    t, v, d = (a[k][0].reshape(-1, 3) for k in ("t", "v", "d"))
     deep = PLUG_DEPTH_M / dims.scale
-    xyv = wall.to_metric(face, np.column_stack([t.reshape(-1), v.reshape(-1)])).reshape(-1, 3, 2)
-    reach = 2.0 / dims.scale  # windows are a few metres across: look that far around the new one
-    lo, hi = np.array(mine.bounds[:2]) - reach, np.array(mine.bounds[2:]) + reach
-    keep = ((np.abs(d).max(1) < deep) & (t.min(1) > -1e-6) & (t.max(1) < 1 + 1e-6)
-            & (xyv[..., 0].max(1) >= lo[0]) & (xyv[..., 0].min(1) <= hi[0])
-            & (xyv[..., 1].max(1) >= lo[1]) & (xyv[..., 1].min(1) <= hi[1]))
-    keep &= np.abs(np.cross(xyv[:, 1] - xyv[:, 0], xyv[:, 2] - xyv[:, 0])) > 1e-14  # not edge-on
+    Vm = mesh.vertices.astype(np.float64)
+    # first the triangles near this wall's plane (one dot product each), then their corners
+    o = np.array([wall.base[face, 0], wall.y0, wall.base[face, 1]])
+    near = np.abs((Vm[mesh.faces[sel, 0]] - o) @ wall.n3[face]) < deep
+    sel = sel[near]
+    if not len(sel):
+        return [], []
+    F = mesh.faces[sel].astype(np.int64)
+    a = wall.on_planes(Vm[F.reshape(-1)], [face])
+    t, v, d = (a[k][0].reshape(-1, 3) for k in ("t", "v", "d"))
+    keep = (np.abs(d).max(1) < deep) & (t.min(1) > -1e-6) & (t.max(1) < 1 + 1e-6)
     if not keep.any():
         return [], []
-    found = shapely.union_all([Polygon(q) for q in xyv[keep]]).buffer(1e-9)
+    F, t, v = F[keep], t[keep], v[keep]
+    # pieces: frame/glass triangles sharing vertices (a window's frame, sill and pane)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    used, inv = np.unique(F.reshape(-1), return_inverse=True)
+    rows = np.repeat(np.arange(len(F)), 3)
+    inc = coo_matrix((np.ones(len(rows)), (rows, inv)), shape=(len(F), len(used))).tocsr()
+    n_comp, comp = connected_components(inc @ inc.T, directed=False)
+    xyv = wall.to_metric(face, np.column_stack([t.reshape(-1), v.reshape(-1)])).reshape(-1, 3, 2)
+    ccomp = np.repeat(comp, 3)
+    pts = xyv.reshape(-1, 2)
+    lo = np.full((n_comp, 2), np.inf)
+    hi = np.full((n_comp, 2), -np.inf)
+    np.minimum.at(lo, ccomp, pts)
+    np.maximum.at(hi, ccomp, pts)
     W = float(wall.len_mid[face])
     S = float(wall.slant[face])
+    mlo, mhi = np.array(mine.bounds[:2]), np.array(mine.bounds[2:])
+    hit = ((lo <= mhi).all(1) & (hi >= mlo).all(1)  # boxes overlap the new opening (grown by half a frame)
+           & (hi[:, 0] - lo[:, 0] <= 0.6 * W) & (hi[:, 1] - lo[:, 1] <= 0.8 * S))  # not a course
     adds, shaves = [], []
-    for g in getattr(found, "geoms", [found]):
-        x0, y0, x1, y1 = g.bounds
-        if g.geom_type != "Polygon" or not g.intersects(mine) or x1 - x0 > 0.6 * W or y1 - y0 > 0.8 * S:
+    for c in np.nonzero(hit)[0]:
+        if not mine.intersects(shapely.box(*lo[c], *hi[c])):
             continue
-        ring = ccw(np.asarray(g.envelope.buffer(0.3 * dims.frame, join_style="mitre").exterior.coords)[:-1])
+        g = 0.3 * dims.frame
+        ring = np.array([[lo[c, 0] - g, lo[c, 1] - g], [hi[c, 0] + g, lo[c, 1] - g],
+                         [hi[c, 0] + g, hi[c, 1] + g], [lo[c, 0] - g, hi[c, 1] + g]])
         for z0, z1, into in ((-deep, 0.0, adds), (0.0, dims.out, shaves)):
             V2, F2, _m = _prism(ring, z0, z1, WALL, WALL, None)
             uvv = wall.from_metric(face, V2[:, :2])
