@@ -56,7 +56,7 @@ def _match(found, truth, tol):
 
 
 # -- the shipped examples -------------------------------------------------------------------------
-@pytest.mark.parametrize("name,tol", [("clean_two_floors", 0.008), ("clean_shapes", 0.008), ("hand_drawn", 0.015)])
+@pytest.mark.parametrize("name,tol", [("clean_two_floors", 0.003), ("clean_shapes", 0.003), ("hand_drawn", 0.012)])
 def test_shipped_sketches_give_the_shapes_drawn(name, tol):
     found = fi.detect_shapes(str(FACADES / f"{name}.png"))
     _match(found, _truth(name), tol)
@@ -121,14 +121,14 @@ def test_a_slanted_compressed_photo_of_the_sketch_is_rectified():
                                 borderValue=(255, 255, 255))
     ok, jpg = cv2.imencode(".jpg", photo, [cv2.IMWRITE_JPEG_QUALITY, 60])
     found = fi.detect_shapes(cv2.imdecode(jpg, cv2.IMREAD_COLOR)[:, :, ::-1])
-    _match(found, _truth("clean_two_floors"), 0.012)
+    _match(found, _truth("clean_two_floors"), 0.006)
 
 
 def test_a_large_scan_is_reduced_and_finds_the_same():
     img = cv2.imread(str(FACADES / "hand_drawn.png"))
     big = cv2.resize(img, None, fx=3.0, fy=3.0, interpolation=cv2.INTER_CUBIC)  # 1920 x 1440
     assert max(big.shape) > fi.WORK_SIZE
-    _match(fi.detect_shapes(big), _truth("hand_drawn"), 0.015)
+    _match(fi.detect_shapes(big), _truth("hand_drawn"), 0.012)
 
 
 # -- the rules, on shapes drawn here --------------------------------------------------------------

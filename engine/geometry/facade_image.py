@@ -313,31 +313,71 @@ def _canny_thresholds(gray: np.ndarray) -> tuple[float, float]:
 
 
 # -- shapes ---------------------------------------------------------------------------------------
-def _frame_quad(cv2, frame_pts: np.ndarray | None, w: int, h: int) -> np.ndarray:
-    """The facade's corners in image pixels: top-left, top-right, bottom-right, bottom-left."""
+def _frame_quad(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0) -> np.ndarray:
+    """The facade's corners in image pixels: top-left, top-right, bottom-right, bottom-left;
+    `frame_pts` is the wall region inside the outline, `grow` moves the corners out to the
+    middle of its line."""
     if frame_pts is None:
         return np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
     # its convex hull: a door standing on the bottom line notches the wall region
     hull = cv2.convexHull(frame_pts.astype(np.float32).reshape(-1, 1, 2))
     approx = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
-    if len(approx) != 4 or not cv2.isContourConvex(approx.reshape(-1, 1, 2)):
+    four = len(approx) == 4 and cv2.isContourConvex(approx.reshape(-1, 1, 2))
+    if not four:
         approx = cv2.boxPoints(cv2.minAreaRect(hull))  # a gabled outline: its turned box
     approx = approx.astype(np.float64)
     s, d = approx.sum(axis=1), np.diff(approx, axis=1).ravel()
     quad = np.array([approx[np.argmin(s)], approx[np.argmin(d)], approx[np.argmax(s)], approx[np.argmax(d)]])
     if len({tuple(q) for q in quad.tolist()}) < 4:
         x, y, bw, bh = cv2.boundingRect(hull)
-        quad = np.array([[x, y], [x + bw, y], [x + bw, y + bh], [x, y + bh]], dtype=np.float64)
+        return np.array([[x, y], [x + bw, y], [x + bw, y + bh], [x, y + bh]], dtype=np.float64)
+    quad = _refine_corners(cv2, frame_pts, quad) if four else quad
+    if grow > 0:
+        g = _offset(quad, grow)
+        if len(g) == 4:
+            s, d = g.sum(axis=1), np.diff(g, axis=1).ravel()
+            quad = np.array([g[np.argmin(s)], g[np.argmin(d)], g[np.argmax(s)], g[np.argmax(d)]])
     return quad
 
 
-def _frame_transform(cv2, frame_pts: np.ndarray | None, w: int, h: int):
+def _refine_corners(cv2, pts: np.ndarray, quad: np.ndarray) -> np.ndarray:
+    """The corners where lines fitted to the outline's sides meet: approxPolyDP keeps a point
+    of each rounded corner, a few pixels off. Points away from a side (a door's notch) do not
+    count; the polygon is kept when a side has too few points or the fit goes astray."""
+    pts = np.asarray(pts, dtype=np.float64)
+    quad = np.asarray(quad, dtype=np.float64)
+    k = len(quad)
+    lines = []
+    for i in range(k):
+        a, b = quad[i], quad[(i + 1) % k]
+        length = float(np.linalg.norm(b - a))
+        t_dir = (b - a) / length
+        rel = pts - a
+        t, dist = rel @ t_dir / length, np.abs(rel @ np.array([-t_dir[1], t_dir[0]]))
+        near = pts[(t > 0.15) & (t < 0.85) & (dist < max(3.0, 0.02 * length))]
+        if len(near) < 10:
+            return quad
+        vx, vy, x0, y0 = cv2.fitLine(near.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+        lines.append((np.array([x0, y0], np.float64), np.array([vx, vy], np.float64)))
+    corners = []
+    for i in range(k):  # corner i joins side i - 1 and side i
+        (p1, d1), (p2, d2) = lines[i - 1], lines[i]
+        m = np.column_stack([d1, -d2])
+        if abs(np.linalg.det(m)) < 1e-6:
+            return quad
+        corners.append(p1 + np.linalg.solve(m, p2 - p1)[0] * d1)
+    corners = np.asarray(corners)
+    side = float(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1).min())
+    return corners if np.abs(corners - quad).max() <= 0.1 * side else quad
+
+
+def _frame_transform(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0):
     """(function mapping image pixels -> facade pixels (x right, y down), facade width, height):
     the facade's four corners go to a rectangle of its mean side lengths, which undoes a photo's
     slant and a scan's turn."""
     if frame_pts is None:
         return (lambda p: p.astype(np.float64)), float(w), float(h)
-    tl, tr, br, bl = quad = _frame_quad(cv2, frame_pts, w, h)
+    tl, tr, br, bl = quad = _frame_quad(cv2, frame_pts, w, h, grow)
     fw = float((np.linalg.norm(tr - tl) + np.linalg.norm(br - bl)) / 2)
     fh = float((np.linalg.norm(bl - tl) + np.linalg.norm(br - tr)) / 2)
     dst = np.array([[0, 0], [fw, 0], [fw, fh], [0, fh]], dtype=np.float32)
@@ -381,7 +421,7 @@ def _classify(cv2, pts: np.ndarray, grow: float) -> tuple[str, np.ndarray] | Non
     approx = cv2.approxPolyDP(c, 0.03 * peri, True).reshape(-1, 2).astype(np.float64)
     convex = len(approx) >= 3 and bool(cv2.isContourConvex(approx.astype(np.float32).reshape(-1, 1, 2)))
     if len(approx) == 3:
-        return "triangle", _offset(approx, grow)
+        return "triangle", _offset(_refine_corners(cv2, pts, approx), grow)
     if len(approx) == 4 and convex and _interior_angles_ok(approx):
         (cx, cy), (rw, rh), ang = cv2.minAreaRect(c)
         while ang > 45.0:  # the same box, its angle brought into (-45, 45]
@@ -425,7 +465,7 @@ def detect_shapes(image, *, door_band: float = DOOR_BAND, min_size: float = MIN_
         img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
         h, w = img.shape[:2]
     regions, frame_pts, line_w = _regions(img, cv2)
-    warp, fw, fh = _frame_transform(cv2, None if frame_pts is None else _offset_frame(frame_pts, line_w), w, h)
+    warp, fw, fh = _frame_transform(cv2, frame_pts, w, h, line_w / 2)
     side = min(fw, fh)
     shapes = []
     for reg in regions:
@@ -451,17 +491,6 @@ def detect_shapes(image, *, door_band: float = DOOR_BAND, min_size: float = MIN_
     return shapes
 
 
-def _offset_frame(frame_pts: np.ndarray, line_w: float) -> np.ndarray:
-    return frame_pts if line_w <= 0 else _offset_safe(frame_pts, line_w / 2)
-
-
-def _offset_safe(pts: np.ndarray, d: float) -> np.ndarray:
-    try:
-        return _offset(pts, d)
-    except Exception:
-        return pts
-
-
 def _signed_area(p: np.ndarray) -> float:
     x, y = p[:, 0], p[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
@@ -479,7 +508,7 @@ def annotate(image, shapes: list[dict]) -> np.ndarray:
         if scale < 1.0 else img
     _, frame_pts, line_w = _regions(small, cv2)
     sh, sw = small.shape[:2]
-    quad = _frame_quad(cv2, None if frame_pts is None else _offset_frame(frame_pts, line_w), sw, sh)
+    quad = _frame_quad(cv2, frame_pts, sw, sh, line_w / 2)
     m = cv2.getPerspectiveTransform(np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32), quad.astype(np.float32))
     thick = max(2, round(max(h, w) / 400))
     for s in shapes:
