@@ -489,33 +489,39 @@ PLUG_DEPTH_M = 0.6  # real metres: recesses at most this deep behind the wall ar
 def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tuple[list, list]:
     """What replaces the facade grammar's windows and doors that a new opening touches: solids to
     add (filling their recesses flush with the wall) and to subtract (shaving their raised frames
-    and sills off), so the sketched opening replaces them instead of merging with them. Found as
-    the frame- and glass-coloured faces near the wall's plane; courses running along the whole
-    facade (sills, cornices, plinth) are not windows and stay. Flat facades only: ([], [])
-    elsewhere."""
-    uv = wall.from_metric(face, xy)
-    if np.floor(uv[:, 0].min()) != np.floor(uv[:, 0].max() - 1e-9) or not len(mesh.faces):
-        return [], []
+    and sills off), so the sketched opening replaces them instead of merging with them. They are
+    found as pieces of frame- and glass-coloured faces (triangles sharing corners) on the
+    opening's facade; pieces reaching out of the opening's neighbourhood (sill courses,
+    cornices, the plinth: they run along the facade) stay."""
     sel = np.nonzero(np.isin(mesh.materials, (GLASS, FRAME)))[0]
     if not len(sel):
         return [], []
     mine = Polygon(xy).buffer(0.5 * dims.frame)
     deep = PLUG_DEPTH_M / dims.scale
+    reach = 2.0 / dims.scale  # windows are a few metres across: look that far around the new one
+    x0, y0, x1, y1 = mine.bounds
+    gx = np.linspace(x0 - reach, x1 + reach, 9)
+    gy = np.array([max(y0 - reach, -0.1 * wall.slant[face]), min(y1 + reach, 1.1 * wall.slant[face])])
+    guv = wall.from_metric(face, np.array([[x, y] for x in gx for y in gy]))
+    gp = wall.point(face, guv[:, 0], guv[:, 1])
+    gn = wall.normal(face, guv[:, 0])
+    around = np.vstack([gp - deep * gn, gp + deep * gn])
+    lo3, hi3 = around.min(axis=0), around.max(axis=0)
     Vm = mesh.vertices.astype(np.float64)
-    # first the triangles near this wall's plane (one dot product each), then their corners
-    o = np.array([wall.base[face, 0], wall.y0, wall.base[face, 1]])
-    near = np.abs((Vm[mesh.faces[sel, 0]] - o) @ wall.n3[face]) < deep
-    sel = sel[near]
-    if not len(sel):
+    inside = ((Vm >= lo3) & (Vm <= hi3)).all(axis=1)
+    tin = inside[mesh.faces[sel]]  # (T, 3)
+    cand = tin.any(axis=1)
+    if not cand.any():
         return [], []
-    F = mesh.faces[sel].astype(np.int64)
-    a = wall.on_planes(Vm[F.reshape(-1)], [face])
-    t, v, d = (a[k][0].reshape(-1, 3) for k in ("t", "v", "d"))
-    keep = (np.abs(d).max(1) < deep) & (t.min(1) > -1e-6) & (t.max(1) < 1 + 1e-6)
-    if not keep.any():
-        return [], []
-    F, t, v = F[keep], t[keep], v[keep]
-    # pieces: frame/glass triangles sharing vertices (a window's frame, sill and pane)
+    F = mesh.faces[sel[cand]].astype(np.int64)
+    whole = tin[cand].all(axis=1)
+    loc = wall.locate(Vm[F.reshape(-1)])
+    n = wall.n
+    rel = (loc["edge"] - face + n // 2) % n - n // 2 + loc["t"]
+    xyv = wall.to_metric(face, np.column_stack([rel, loc["v"]])).reshape(-1, 3, 2)
+    same = (wall.run_of[loc["edge"]] == wall.run_of[face]).reshape(-1, 3).all(axis=1)
+    near = np.abs(loc["d"]).reshape(-1, 3).max(axis=1) < deep
+    # pieces: frame/glass triangles sharing corners (a window's frame, sill and pane)
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -523,31 +529,53 @@ def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tupl
     rows = np.repeat(np.arange(len(F)), 3)
     inc = coo_matrix((np.ones(len(rows)), (rows, inv)), shape=(len(F), len(used))).tocsr()
     n_comp, comp = connected_components(inc @ inc.T, directed=False)
-    xyv = wall.to_metric(face, np.column_stack([t.reshape(-1), v.reshape(-1)])).reshape(-1, 3, 2)
-    ccomp = np.repeat(comp, 3)
-    pts = xyv.reshape(-1, 2)
+    ok = np.ones(n_comp, dtype=bool)
+    np.logical_and.at(ok, comp, whole & same & near)  # a piece leaving the neighbourhood stays
     lo = np.full((n_comp, 2), np.inf)
     hi = np.full((n_comp, 2), -np.inf)
-    np.minimum.at(lo, ccomp, pts)
-    np.maximum.at(hi, ccomp, pts)
-    W = float(wall.len_mid[face])
-    S = float(wall.slant[face])
-    mlo, mhi = np.array(mine.bounds[:2]), np.array(mine.bounds[2:])
-    hit = ((lo <= mhi).all(1) & (hi >= mlo).all(1)  # boxes overlap the new opening (grown by half a frame)
-           & (hi[:, 0] - lo[:, 0] <= 0.6 * W) & (hi[:, 1] - lo[:, 1] <= 0.8 * S))  # not a course
+    np.minimum.at(lo, np.repeat(comp, 3), xyv.reshape(-1, 2))
+    np.maximum.at(hi, np.repeat(comp, 3), xyv.reshape(-1, 2))
     adds, shaves = [], []
-    for c in np.nonzero(hit)[0]:
-        if not mine.intersects(shapely.box(*lo[c], *hi[c])):
+    g = 0.3 * dims.frame
+    for c in np.nonzero(ok)[0]:
+        if hi[c, 1] - lo[c, 1] > 0.8 * wall.slant[face] or not mine.intersects(shapely.box(*lo[c], *hi[c])):
             continue
-        g = 0.3 * dims.frame
-        ring = np.array([[lo[c, 0] - g, lo[c, 1] - g], [hi[c, 0] + g, lo[c, 1] - g],
-                         [hi[c, 0] + g, hi[c, 1] + g], [lo[c, 0] - g, hi[c, 1] + g]])
         for z0, z1, into in ((-deep, 0.0, adds), (0.0, dims.out, shaves)):
-            V2, F2, _m = _prism(ring, z0, z1, WALL, WALL, None)
-            uvv = wall.from_metric(face, V2[:, :2])
-            P = wall.point(face, uvv[:, 0], uvv[:, 1]) + V2[:, 2:3] * wall.normal(face, uvv[:, 0])
-            into.append((P, F2, np.full(len(F2), WALL)))
+            V2, F2 = wall_box(wall, face, lo[c] - g, hi[c] + g, z0, z1)
+            into.append((V2, F2, np.full(len(F2), WALL)))
     return adds, shaves
+
+
+def wall_box(wall: Wall, face: int, lo, hi, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:
+    """A box on the wall: wall metres lo..hi (relative to `face`), z0..z1 along the wall's normal,
+    split at the wall's joints so that at z = 0 it lies exactly on the wall, curved or not."""
+    cum = wall._cum(face)
+    xs = np.unique(np.concatenate([[lo[0], hi[0]], cum[(cum > lo[0]) & (cum < hi[0])]]))
+    m = len(xs)
+    # local grid (x_i, y_j, z_k), index (i * 2 + j) * 2 + k
+    loc = np.array([[x, y, z] for x in xs for y in (lo[1], hi[1]) for z in (z0, z1)], dtype=np.float64)
+
+    def idx(i, j, k):
+        return (i * 2 + j) * 2 + k
+
+    quads = []
+    for i in range(m - 1):
+        quads += [(idx(i, 0, 1), idx(i + 1, 0, 1), idx(i + 1, 1, 1), idx(i, 1, 1)),  # front (+z)
+                  (idx(i, 0, 0), idx(i, 1, 0), idx(i + 1, 1, 0), idx(i + 1, 0, 0)),  # back
+                  (idx(i, 0, 0), idx(i + 1, 0, 0), idx(i + 1, 0, 1), idx(i, 0, 1)),  # bottom (-y)
+                  (idx(i, 1, 0), idx(i, 1, 1), idx(i + 1, 1, 1), idx(i + 1, 1, 0))]  # top
+    quads += [(idx(0, 0, 0), idx(0, 0, 1), idx(0, 1, 1), idx(0, 1, 0)),  # left end (-x)
+              (idx(m - 1, 0, 0), idx(m - 1, 1, 0), idx(m - 1, 1, 1), idx(m - 1, 0, 1))]
+    q = np.array(quads, dtype=np.int64)
+    F = np.vstack([q[:, [0, 1, 2]], q[:, [0, 2, 3]]])
+    # outward in local coordinates (the map onto the wall keeps orientation)
+    c = loc.mean(axis=0)
+    nrm = np.cross(loc[F[:, 1]] - loc[F[:, 0]], loc[F[:, 2]] - loc[F[:, 0]])
+    flip = (nrm * (loc[F].mean(axis=1) - c)).sum(1) < 0
+    F[flip] = F[flip][:, ::-1]
+    uv = wall.from_metric(face, loc[:, :2])
+    P = wall.point(face, uv[:, 0], uv[:, 1]) + loc[:, 2:3] * wall.normal(face, uv[:, 0])
+    return P, F
 
 
 def cut(mesh: Mesh, cuts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], adds=()) -> Mesh:
