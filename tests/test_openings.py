@@ -13,6 +13,7 @@ from buildingsketch.components import Openings, Stroke
 from buildingsketch.engine import actions
 from buildingsketch.engine.config import Config
 from buildingsketch.engine.geometry import openings as og
+from buildingsketch.engine.input.projection import ray_triangles
 from buildingsketch.engine.io.report import build_report
 from buildingsketch.engine.io.sketch import run_entries
 from buildingsketch.engine.mesh import MATERIAL_ID
@@ -356,3 +357,51 @@ def test_sketch_cli_cuts_openings_and_reports_them(tmp_path):
     assert [(o["kind"], o["shape"]) for o in mine] == [("window", "rect"), ("window", "circle")]
     assert b["watertight"] and rep["rejected"] == []
     json.dumps(rep)
+
+
+def test_openings_on_a_curved_and_a_tilted_facade():
+    """A window drawn on a cylinder's round wall follows it across several of its walls; a
+    window on a leaning facade (a downward stroke tilts it) lies in that facade's plane."""
+    rng = np.random.default_rng(2)
+    R = 0.08
+    t = np.linspace(0, 2 * np.pi, 200)
+    cyl_top = np.column_stack([R * np.cos(t), 0.18 + 0 * t, R * np.sin(t)]) + rng.normal(0, 0.0008, (200, 3))
+
+    def on_cylinder(a_y):  # (angle from +z towards +x, height)
+        return np.column_stack([R * np.sin(a_y[:, 0]), a_y[:, 1], R * np.cos(a_y[:, 0])])
+
+    curved = on_cylinder(polyline(rect(-0.35, 0.095, 0.35, 0.115), 200, 0.0, rng)) + rng.normal(0, 0.0003, (200, 3))
+    x0 = 0.25  # a cuboid whose front leans back: z 0.08 at the ground, 0.05 at the top
+    box_top = polyline([[x0 - 0.08, 0.15, -0.05], [x0 + 0.08, 0.15, -0.05], [x0 + 0.08, 0.15, 0.05], [x0 - 0.08, 0.15, 0.05]],
+                       200, 0.0008, rng)
+    lean = np.linspace([x0, 0.15, 0.05], [x0, 0.0, 0.08], 40) + rng.normal(0, 0.0004, (40, 3))
+    xy = polyline(rect(x0 - 0.04, 0.065, x0, 0.085), 150, 0.0, rng)
+    tilted = np.column_stack([xy[:, 0], xy[:, 1], 0.08 - 0.03 * xy[:, 1] / 0.15]) + rng.normal(0, 0.0003, (150, 3))
+    eng = Engine(Config(generation_worker=False))
+    try:
+        run_entries(eng, [{"strokes": [cyl_top.astype(np.float32)]}, {"strokes": [curved.astype(np.float32)]},
+                          {"strokes": [box_top.astype(np.float32), lean.astype(np.float32)]},
+                          {"strokes": [tilted.astype(np.float32)]}])
+        (c, pc), (b, pb) = eng.blocks()
+        assert (pc.block_type, pb.block_type) == ("cylinder", "cuboid") and max(map(abs, pb.params["tilts_deg"])) > 5, \
+            pb.params["tilts_deg"]
+        (w,) = eng.component(c, Openings).items
+        uv = np.asarray(w.outline)
+        assert w.shape == "rect" and np.ptp(uv[:, 0]) > 2  # across more than two of its 48 walls
+        assert pc.mesh.is_watertight()
+        (w2,) = eng.component(b, Openings).items
+        assert (w2.kind, w2.shape) == ("window", "rect") and pb.mesh.is_watertight()
+        from buildingsketch.systems.openings import _dims, wall_of
+
+        for p, o in ((pc, w), (pb, w2)):  # the pane lies at the recess depth behind the wall
+            wall = wall_of(p)
+            dims = _dims(eng, p, wall)
+            q = np.asarray(o.outline)
+            cu, cv = q.mean(axis=0)
+            nrm = wall.normal(o.face, [cu])[0]
+            start = wall.point(o.face, [cu], [cv])[0] + 0.05 * nrm  # 5 cm outside, looking in
+            dist, tri = ray_triangles(start, -nrm, p.mesh.vertices[p.mesh.faces])
+            assert p.mesh.materials[tri] == GLASS and abs(dist - 0.05 - dims.depth) < 2e-4
+        assert eng.session.rejected == []
+    finally:
+        eng.close()
