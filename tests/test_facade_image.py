@@ -189,6 +189,29 @@ def test_doors_standing_on_a_ground_line():
     assert [round(_bbox(s["outline"])[0], 2) for s in found] == [0.2, 0.6]
 
 
+def test_a_ground_line_is_the_facade_bottom():
+    """No outline, but a ground line at 80% of the sheet's height with the street below it
+    empty: the facade ends there, so a door standing on it is a door (v from 0) and the window
+    is measured from the line, not from the paper's edge."""
+    img = _sheet()
+    gy = 0.8 * H
+    cv2.line(img, (20, int(gy)), (W - 20, int(gy)), 20, 3, cv2.LINE_AA)
+    x0, x1, top = int(0.2 * W), int(0.32 * W), int(0.35 * H)
+    cv2.polylines(img, [np.int32([[x0, gy], [x0, top], [x1, top], [x1, gy]]).reshape(-1, 1, 2)], False, 20, 3, cv2.LINE_AA)
+    cv2.rectangle(img, (int(0.6 * W), int(0.2 * H)), (int(0.75 * W), int(0.5 * H)), 20, 3, cv2.LINE_AA)
+    found = fi.detect_shapes(img)
+    fv = lambda y: 1 - y / gy  # noqa: E731  (image y -> facade v)
+    truth = [{"shape": "rect", "kind": "door", "bbox": [0.2, 0.0, 0.32, fv(top)]},
+             {"shape": "rect", "kind": "window", "bbox": [0.6, fv(0.5 * H), 0.75, fv(0.2 * H)]}]
+    for t in truth:
+        t["center"] = [(t["bbox"][0] + t["bbox"][2]) / 2, (t["bbox"][1] + t["bbox"][3]) / 2]
+    _match(found, truth, 0.01)
+    # the same line with a shape drawn below it is no ground: the sheet's bottom is
+    _rect(img, 0.45, 0.03, 0.55, 0.12)
+    kinds = sorted(s["kind"] for s in fi.detect_shapes(img))
+    assert kinds == ["door", "window", "window"]  # the low box is the door now; the one on the line is not
+
+
 def test_open_strokes_specks_and_paper_grain_are_no_shapes():
     rng = np.random.default_rng(0)
     img = _sheet().astype(float) + rng.normal(0, 6, (H, W))  # grain

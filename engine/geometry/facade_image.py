@@ -220,9 +220,9 @@ class _Stroke:
     children: list[int]
 
 
-def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None, float]:
+def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None, float, float | None]:
     """The enclosed regions that may be openings, the facade's outline (image pixels, None when
-    the image is the facade) and the line width found."""
+    the image is the facade), the line width found and the ground line's y (or None)."""
     h, w = img_bgr.shape[:2]
     side = min(h, w)
     # Algorithm 1: blur, grayscale, Canny, closing, contours
@@ -235,7 +235,7 @@ def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None
     found = cv2.findContours(closed, cv2.RETR_TREE, cv2.CHAIN_APPROX_NONE)
     contours, hierarchy = found[-2], found[-1]
     if not contours:
-        return [], None, 0.0
+        return [], None, 0.0, None
     t = _Tree(contours, hierarchy, cv2)
     gmax = max(2.0 * k, 0.05 * side)  # the widest line taken for one stroke
     min_area = (MIN_SIZE * side) ** 2
@@ -289,7 +289,29 @@ def _regions(img_bgr: np.ndarray, cv2) -> tuple[list[_Region], np.ndarray | None
             regions.append(_Region(t.c[o], -line_w / 2))  # one window crossed by glazing bars
         else:
             regions += [_Region(t.c[r], line_w / 2) for r in big]  # e.g. doors along a ground line
-    return regions, frame_pts, line_w
+    ground = _ground_line(cv2, closed, regions, line_w, k) if frame is None else None
+    return regions, frame_pts, line_w, ground
+
+
+def _ground_line(cv2, closed: np.ndarray, regions: list[_Region], line_w: float, k: int) -> float | None:
+    """Without a facade outline, the facade's bottom is a ground line when one is drawn: the
+    lowest straight, nearly level line across at least half the sheet with nothing below it
+    (y in image pixels, at the middle of the line); None otherwise (the image's bottom)."""
+    h, w = closed.shape[:2]
+    found = cv2.HoughLinesP(closed, 1, np.pi / 360, threshold=max(20, int(0.3 * w)),
+                            minLineLength=0.5 * w, maxLineGap=2 * k)
+    if found is None:
+        return None
+    seg = found.reshape(-1, 4).astype(np.float64)
+    level = np.abs(seg[:, 3] - seg[:, 1]) <= np.tan(np.radians(5.0)) * np.abs(seg[:, 2] - seg[:, 0])
+    ys = ((seg[:, 1] + seg[:, 3]) / 2)[level]
+    if not len(ys):
+        return None
+    low = ys.max()
+    y = float(ys[ys >= low - 2 * max(line_w, 1.0) - 2].mean())  # its two edges: the middle
+    if y > h - max(3.0, 0.02 * h) or any(float(r.points[:, 1].max()) > y + max(line_w, 2.0) for r in regions):
+        return None  # at the sheet's edge anyway, or something is drawn below it
+    return y
 
 
 def _descends(strokes: list[_Stroke], i: int, ancestor: int) -> bool:
@@ -313,12 +335,14 @@ def _canny_thresholds(gray: np.ndarray) -> tuple[float, float]:
 
 
 # -- shapes ---------------------------------------------------------------------------------------
-def _frame_quad(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0) -> np.ndarray:
+def _frame_quad(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0,
+                bottom: float | None = None) -> np.ndarray:
     """The facade's corners in image pixels: top-left, top-right, bottom-right, bottom-left;
     `frame_pts` is the wall region inside the outline, `grow` moves the corners out to the
-    middle of its line."""
+    middle of its line. Without an outline: the image, down to `bottom` (a ground line)."""
     if frame_pts is None:
-        return np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        b = float(h if bottom is None else bottom)
+        return np.array([[0, 0], [w, 0], [w, b], [0, b]], dtype=np.float64)
     # its convex hull: a door standing on the bottom line notches the wall region
     hull = cv2.convexHull(frame_pts.astype(np.float32).reshape(-1, 1, 2))
     approx = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
@@ -371,12 +395,13 @@ def _refine_corners(cv2, pts: np.ndarray, quad: np.ndarray) -> np.ndarray:
     return corners if np.abs(corners - quad).max() <= 0.1 * side else quad
 
 
-def _frame_transform(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0):
+def _frame_transform(cv2, frame_pts: np.ndarray | None, w: int, h: int, grow: float = 0.0,
+                     bottom: float | None = None):
     """(function mapping image pixels -> facade pixels (x right, y down), facade width, height):
     the facade's four corners go to a rectangle of its mean side lengths, which undoes a photo's
     slant and a scan's turn."""
     if frame_pts is None:
-        return (lambda p: p.astype(np.float64)), float(w), float(h)
+        return (lambda p: p.astype(np.float64)), float(w), float(h if bottom is None else bottom)
     tl, tr, br, bl = quad = _frame_quad(cv2, frame_pts, w, h, grow)
     fw = float((np.linalg.norm(tr - tl) + np.linalg.norm(br - bl)) / 2)
     fh = float((np.linalg.norm(bl - tl) + np.linalg.norm(br - tr)) / 2)
@@ -464,8 +489,8 @@ def detect_shapes(image, *, door_band: float = DOOR_BAND, min_size: float = MIN_
     if scale < 1.0:
         img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
         h, w = img.shape[:2]
-    regions, frame_pts, line_w = _regions(img, cv2)
-    warp, fw, fh = _frame_transform(cv2, frame_pts, w, h, line_w / 2)
+    regions, frame_pts, line_w, ground = _regions(img, cv2)
+    warp, fw, fh = _frame_transform(cv2, frame_pts, w, h, line_w / 2, ground)
     side = min(fw, fh)
     shapes = []
     for reg in regions:
@@ -506,9 +531,9 @@ def annotate(image, shapes: list[dict]) -> np.ndarray:
     scale = min(1.0, WORK_SIZE / max(h, w))
     small = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA) \
         if scale < 1.0 else img
-    _, frame_pts, line_w = _regions(small, cv2)
+    _, frame_pts, line_w, ground = _regions(small, cv2)
     sh, sw = small.shape[:2]
-    quad = _frame_quad(cv2, frame_pts, sw, sh, line_w / 2)
+    quad = _frame_quad(cv2, frame_pts, sw, sh, line_w / 2, ground)
     m = cv2.getPerspectiveTransform(np.array([[0, 1], [1, 1], [1, 0], [0, 0]], np.float32), quad.astype(np.float32))
     thick = max(2, round(max(h, w) / 400))
     for s in shapes:
