@@ -181,20 +181,182 @@ def test_deterministic():
     assert msgpack.packb(a.params) == msgpack.packb(b.params)
 
 
+def _crenellated(teeth, r_out, r_in):
+    pts = []
+    for i in range(teeth):
+        r = r_out if i % 2 == 0 else r_in
+        for a in (2 * np.pi * i / teeth, 2 * np.pi * (i + 0.5) / teeth):
+            pts.append((r * np.cos(a), r * np.sin(a)))
+    return np.array(pts)[::-1]
+
+
 def test_a_crenellated_outline_keeps_the_window_budget():
     """128 short facades each wanted a window per floor (959 windows, 250 ms): the budget is
     the block's, so the widest facades keep theirs and the mesh stays valid."""
     from buildingsketch.engine.geometry import facade
     from meshchecks import assert_valid_mesh
 
-    k, pts = 64, []
-    for i in range(k):
-        r = 0.1 if i % 2 == 0 else 0.09
-        for a in (2 * np.pi * i / k, 2 * np.pi * (i + 0.5) / k):
-            pts.append((r * np.cos(a), r * np.sin(a)))
-    top = np.array(pts)[::-1]
+    top = _crenellated(64, 0.2, 0.18)  # 2 m deep teeth: every radial facade holds a window
     st = facade.Style.from_appearance({"floor_height": 3.0, "window": "rect", "wall": "brick"}, 100.0)
     mesh, info = facade.build_mass(top, top, 0.0, 0.3, st)
     assert 0 < info["windows"] <= facade.MAX_OPENINGS
     assert info["windowless_facades"] > 0
+    assert sum(o["count"] for o in info["grammar_openings"] if o["kind"] == "window") == info["windows"]
     assert_valid_mesh(mesh)
+    # 1 m teeth beside 90-degree corners leave no room for a framed window: none, still valid
+    mesh, info = facade.build_mass(_crenellated(64, 0.1, 0.09), _crenellated(64, 0.1, 0.09), 0.0, 0.3, st)
+    assert info["windows"] == 0 and info["door"] is False
+    assert_valid_mesh(mesh)
+
+
+# ---- facade details, openings list, construction (engine/geometry/facade.py) -------------
+
+def _axis_rect(L=0.1, W=0.07):
+    """An axis-aligned rectangle: its +z facade is the plane z = W / 2."""
+    return pg.ensure_ccw(np.array([[-L / 2, -W / 2], [L / 2, -W / 2], [L / 2, W / 2], [-L / 2, W / 2]]))
+
+
+def _tri_geom(mesh):
+    v = mesh.vertices.astype(np.float64)
+    t = v[mesh.faces]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    return t.mean(axis=1), n
+
+
+def test_facade_details_frames_sills_cornices_plinth():
+    """What a user sees on a default brick block: a raised frame and a sill per window, a
+    cornice at every floor line and at the roof line, a plinth at the ground."""
+    from buildingsketch.engine.geometry import facade
+    from buildingsketch.engine.mesh import MATERIAL_ID
+
+    R = _axis_rect()
+    st = facade.Style.from_appearance({"floor_height": 3.0}, 100.0)
+    mesh, info = facade.build_mass(R, R, 0.0, 0.12, st)
+    det = facade.Details.of(st, info["floor_height"])
+    frame = mesh.materials == MATERIAL_ID["frame"]
+    cen, n = _tri_geom(mesh)
+    zw = 0.035
+    # per window on the +z facade: one frame front (z = wall + fp) and one sill front (+ sill_p)
+    front = frame & (n[:, 2] > 0.999)
+    on_face = [o["count"] for o in info["grammar_openings"] if o["face"] == 2 and o["kind"] == "window"]
+    assert on_face and on_face[0] > 0
+    zs = np.round(cen[front, 2] - zw, 7)
+    frame_fronts = np.isclose(zs, det.fp, atol=1e-7)
+    sill_fronts = np.isclose(zs, det.sill_p, atol=1e-7)
+    assert frame_fronts.any() and sill_fronts.any()
+    # count the sills by their distinct centres along x and y
+    sills = {(round(float(x), 5), round(float(y), 3)) for x, y in zip(cen[front][sill_fronts, 0], cen[front][sill_fronts, 1])}
+    assert len({round(float(y), 3) for _, y in sills}) == info["floors"]
+    # glass sits back from the wall by the recess depth
+    glass = mesh.materials == MATERIAL_ID["glass"]
+    assert (cen[glass & (n[:, 2] > 0.999), 2] < zw - 1e-4).all()
+    # cornices: frame bands standing out of the wall around every floor line
+    out_z = frame & (np.abs(cen[:, 2] - (zw + det.cornice_o)) < 1e-7) & (n[:, 2] > 0.999)
+    for f in range(1, info["floors"]):
+        y = f * info["floor_height"]
+        assert (np.abs(cen[out_z, 1] - y) < det.cornice_h).any(), f
+    # the crowning cornice and the plinth reach past the footprint
+    bb = mesh.bbox()
+    assert bb[1, 2] == pytest.approx(zw + det.top_o, abs=1e-6)
+    ground = mesh.materials == MATERIAL_ID["ground"]
+    gz = mesh.vertices[mesh.faces[ground]].reshape(-1, 3)[:, 2]
+    assert gz.max() == pytest.approx(zw + det.plinth_o, abs=1e-6)
+    assert info["door"]
+
+
+def test_grammar_openings_params():
+    """params['grammar_openings']: counts per footprint edge, kind and interface shape name."""
+    rng = np.random.default_rng(40)
+    s = synth.noisy_loop(rect(0, 0, 0.12, 0.08), 0.15, rng)
+    for app, shape in (({"window": "rect"}, "rect"), ({"window": "arched"}, "custom"), ({"window": "ribbon"}, "rect")):
+        g = G.cuboid(ctx([s], appearance=app))
+        check(g)
+        ops = g.params["grammar_openings"]
+        assert ops == sorted(ops, key=lambda o: (o["face"], o["kind"]))
+        assert {o["kind"] for o in ops} == {"window", "door"}
+        for o in ops:
+            assert set(o) == {"face", "kind", "shape", "count"} and 0 <= o["face"] < len(g.footprint)
+            assert o["shape"] == (shape if o["kind"] == "window" else "rect") and o["count"] > 0
+        doors = [o for o in ops if o["kind"] == "door"]
+        assert len(doors) == 1 and doors[0]["count"] == 1
+        # the door is on the facade facing +z the most
+        fp = np.asarray(g.footprint)
+        assert doors[0]["face"] == int(np.argmax(pg.outward_normals(fp)[:, 1]))
+        if app["window"] != "ribbon":
+            assert sum(o["count"] for o in ops if o["kind"] == "window") == g.params["windows"]
+            assert len(ops) <= 2 * len(fp)
+        else:  # one strip per floor on every facade, the ground floor has windows and the door
+            assert all(o["count"] >= g.params["floors"] - 1 for o in ops if o["kind"] == "window")
+    for app in ({"window": "none"}, {"wall": "glass"}):
+        g = G.cuboid(ctx([s], appearance=app))
+        assert [o["kind"] for o in g.params["grammar_openings"]] in ([], ["door"])
+
+
+def test_build_mass_does_not_validate_its_own_mesh(monkeypatch):
+    """The engine checks every generator's mesh once (engine/validity.py); the facade builds
+    it closed by construction and runs no check of its own."""
+    from buildingsketch.engine.geometry import csg, facade
+
+    def boom(*a, **k):
+        raise AssertionError("mesh_problem called inside build_mass")
+
+    monkeypatch.setattr(csg, "mesh_problem", boom)
+    R = _axis_rect()
+    mesh, info = facade.build_mass(R, R, 0.0, 0.12, facade.Style.from_appearance({}, 100.0))
+    assert info["windows"] > 0 and mesh.is_watertight()
+
+
+def _fuzz_outline(rng, kind):
+    from buildingsketch.engine.geometry import fitting as ft
+
+    if kind == "star":
+        n = int(rng.integers(5, 11))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        P = pg.ensure_ccw(np.column_stack([np.cos(ang), np.sin(ang)]) * rng.uniform(0.03, 0.09, n)[:, None])
+        return (P, None) if pg.is_simple(P) else (None, None)
+    if kind == "L":
+        return pg.ensure_ccw(synth.l_shape(rng)), None
+    if kind == "ellipse":
+        return ft.ellipse_polygon((0.0, 0.0), rng.uniform(0.02, 0.08), rng.uniform(0.015, 0.05), rng.uniform(0, 3), 48), [list(range(48))]
+    t = int(rng.integers(8, 24))
+    R = rng.uniform(0.06, 0.15)
+    return pg.ensure_ccw(_crenellated(t, R, R - rng.uniform(0.006, 0.025))), None
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_facade_meshes_are_closed_and_never_cross_themselves(seed):
+    """Random outlines (stars, L-shapes, ellipses, crenellations), tilted facades, every
+    window and wall kind, odd floor heights and model scales: every mesh is a closed,
+    outward 2-manifold (manifold3d accepts it; no degenerate triangle) whose surface never
+    passes through itself."""
+    from meshchecks import assert_valid_mesh
+    from meshintersect import crossing_pairs
+
+    from buildingsketch.engine import validity
+    from buildingsketch.engine.geometry import facade
+
+    rng = np.random.default_rng(900 + seed)
+    done = 0
+    while done < 6:
+        top, runs = _fuzz_outline(rng, ("star", "L", "ellipse", "cren")[done % 4])
+        if top is None:
+            continue
+        base = top
+        if rng.random() < 0.5:
+            offs = np.zeros(len(top))
+            for ed in runs if runs is not None else facade.facade_runs(top):
+                if rng.random() < 0.5:
+                    offs[ed] = rng.uniform(-0.015, 0.02)
+            b = pg.offset_edges(top, offs)
+            base = top if b is None else b
+        app = {"window": str(rng.choice(["rect", "arched", "ribbon"])),
+               "wall": str(rng.choice(["brick", "concrete", "stucco", "wood", "glass"])),
+               "floor_height": float(rng.choice([3.0, 2.6, 4.0, 1.2, 6.0]))}
+        st = facade.Style.from_appearance(app, float(rng.choice([100.0, 50.0, 200.0])))
+        H = float(rng.uniform(0.02, 0.08))
+        mesh, info = facade.build_mass(top, base, 0.0, H, st, door=bool(rng.random() < 0.7), runs=runs)
+        assert_valid_mesh(mesh)
+        assert validity.mesh_problem(mesh) is None
+        assert crossing_pairs(mesh, limit=1) == [], (app, info)
+        done += 1

@@ -103,79 +103,6 @@ def _run_vertices(edges, n):
     return np.array([edges[0]] + [(e + 1) % n for e in edges], dtype=np.int64)
 
 
-def tile_frames(base, top, y0, y1, runs, floors, fh, y_frac, spacing, min_w, skip=None):
-    """Vectorised tile layout. Each run gets n = floor(L / spacing) tiles (L at mid-height), at
-    the same relative positions on every floor (window columns stay aligned on tilted facades),
-    at heights y0 + (f + y_frac) * fh. Returns a dict of arrays: origin, t, u, n (N, 3),
-    width (N,), floor (N,), run (N,)."""
-    H = y1 - y0
-    out = {k: [] for k in ("origin", "t", "u", "n", "width", "floor", "run")}
-    nv = len(base)
-    ys = y0 + (np.arange(floors) + y_frac) * fh
-    lam = ((ys - y0) / H)[:, None, None]  # (F, 1, 1)
-    for ri, edges in enumerate(runs):
-        if skip and ri in skip:
-            continue
-        vid = _run_vertices(edges, nv)
-        b, tp = base[vid], top[vid]
-        mid = 0.5 * (b + tp)
-        seg = np.linalg.norm(np.diff(mid, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        L = float(s[-1])
-        # the shortest level decides how many tiles fit
-        lens = [np.linalg.norm(np.diff(q, axis=0), axis=1).sum() for q in (b, tp)]
-        n = _tiles(min([L] + lens), spacing, min_w)
-        if n == 0:
-            continue
-        sig = (np.arange(n) + 0.5) / n
-        hw = 0.25 * min(1.0 / n, spacing / max(L, 1e-300))
-
-        if len(edges) == 1:  # one straight facade: plain interpolation, no search
-            def edge_at(q):
-                q = np.clip(q, 0.0, 1.0)[:, None]
-                return b[0] + q * (b[1] - b[0]), tp[0] + q * (tp[1] - tp[0])
-        else:
-            edge_at = None
-
-        def edge_at_search(q):
-            q = np.clip(q, 0.0, 1.0) * L
-            e = np.clip(np.searchsorted(s, q, side="right") - 1, 0, len(mid) - 2)
-            a = (q - s[e]) / np.maximum(s[e + 1] - s[e], 1e-300)
-            bb = b[e] + a[:, None] * (b[e + 1] - b[e])
-            tt = tp[e] + a[:, None] * (tp[e + 1] - tp[e])
-            return bb, tt
-
-        if edge_at is None:
-            edge_at = edge_at_search
-        bb, tt = edge_at(sig)
-        b0, t0 = edge_at(sig - hw)
-        b1, t1 = edge_at(sig + hw)
-        p = bb[None] + lam * (tt - bb)[None]  # (F, n, 2)
-        d = (b1 - b0)[None] + lam * ((t1 - t0) - (b1 - b0))[None]
-        d = d / np.maximum(np.linalg.norm(d, axis=2, keepdims=True), 1e-300)
-        t3 = np.stack([d[..., 0], np.zeros(d.shape[:2]), d[..., 1]], axis=2)
-        up = np.stack([np.broadcast_to(tt[:, 0] - bb[:, 0], d.shape[:2]), np.full(d.shape[:2], H),
-                       np.broadcast_to(tt[:, 1] - bb[:, 1], d.shape[:2])], axis=2)
-        up = up - (up * t3).sum(2, keepdims=True) * t3
-        up /= np.linalg.norm(up, axis=2, keepdims=True)
-        nn = np.cross(t3, up)
-        nn /= np.linalg.norm(nn, axis=2, keepdims=True)
-        Ls = np.linalg.norm(np.diff(b[None] + lam * (tp - b)[None], axis=1), axis=2).sum(1)  # (F,)
-        out["origin"].append(np.stack([p[..., 0], np.broadcast_to(ys[:, None], p.shape[:2]), p[..., 1]], 2).reshape(-1, 3))
-        out["t"].append(t3.reshape(-1, 3))
-        out["u"].append(up.reshape(-1, 3))
-        out["n"].append(nn.reshape(-1, 3))
-        out["width"].append(np.repeat(Ls / n, n))
-        out["floor"].append(np.repeat(np.arange(floors), n))
-        out["run"].append(np.full(floors * n, ri))
-    for k, v in out.items():
-        if v:
-            out[k] = np.concatenate(v)
-        else:
-            out[k] = np.zeros((0, 3)) if k in ("origin", "t", "u", "n") else np.zeros(0)
-    return out
-
-
 def tile_counts(base, top, runs, spacing, min_w) -> tuple[np.ndarray, np.ndarray]:
     """Per run: how many tiles tile_frames gives it (per floor) and their width, without laying
     them out (cheap: decides the budget before the per-run work)."""
@@ -211,262 +138,709 @@ def _tiles(length: float, spacing: float, min_w: float) -> int:
     return n
 
 
-def _window_cutter(style: Style, kind: str, w: float, h: float, depth: float, out: float) -> np.ndarray | None:
-    """Local points of a convex cutter (hull) for arched windows; None for a box."""
-    if kind != "arched":
-        return None
-    r = w / 2
-    yc = max(h / 2 - r, -h / 2 + 0.25 * h)
-    ang = np.linspace(0.0, np.pi, 13)
-    prof = [(-r, -h / 2), (r, -h / 2)] + [(r * np.cos(a), yc + r * np.sin(a)) for a in ang]
-    prof = np.array(prof)
-    pts = [np.column_stack([prof, np.full(len(prof), z)]) for z in (-depth, out)]
-    return np.vstack(pts)
+# ---------------------------------------------------------------------------------------------
+# Details (real metres at a 3 m floor; lower floors scale them down so they always fit)
+
+@dataclass(frozen=True)
+class Details:
+    fw: float  # frame width around an opening
+    fp: float  # frame: how far it stands proud of the wall
+    sill_h: float
+    sill_e: float  # sill: how far it reaches past the frame on each side
+    sill_p: float  # sill: how far it stands proud (0: no sills)
+    cornice_h: float
+    cornice_o: float
+    top_h: float  # crowning cornice at the roof line
+    top_o: float
+    plinth_h: float
+    plinth_o: float
+    margin: float  # smallest gap between two details
+
+    @classmethod
+    def of(cls, style: Style, fh: float) -> "Details":
+        k = min(1.0, fh * style.scale / 3.0)
+
+        def r(m):
+            return style.r(m * k)
+
+        sill = WALLS[style.wall]["sill"]
+        fp = r(0.05)
+        return cls(fw=r(0.08), fp=fp, sill_h=r(0.07), sill_e=r(0.06),
+                   sill_p=max(r(sill), fp + r(0.03)) if sill > 0 else 0.0,
+                   cornice_h=r(0.18), cornice_o=r(0.08), top_h=r(0.30), top_o=r(0.16),
+                   plinth_h=r(0.30), plinth_o=r(0.06), margin=r(0.03))
 
 
-def _band_cutters(parts: csg.Parts, base, top, y0, y1, bands, depth, inner_mat, band_mat):
-    """Cutter removing a skin of thickness `depth` inside horizontal bands [(ya, yb), ...]."""
-    ib = pg.offset_edges(base, -depth)
-    it = pg.offset_edges(top, -depth)
-    if ib is None or it is None:
+@dataclass
+class Stamp:
+    """One opening's surround in local coordinates (x along the facade, y up it, z out of it,
+    origin at the opening's centre): an open surface whose only border is `hole`, a loop on the
+    wall plane z = 0 (CCW in x, y) that the wall around it is triangulated against."""
+    X: np.ndarray  # (V, 3)
+    F: np.ndarray  # (T, 3), outward
+    M: np.ndarray  # (T,) material ids
+    hole: np.ndarray  # vertex indices of the wall-plane loop
+    hx: float  # half width on the wall plane
+    ylo: float
+    yhi: float
+    zlo: float
+    zhi: float
+
+
+def _quads(a, b, c, d):
+    a, b, c, d = (np.atleast_1d(np.asarray(x, dtype=np.int64)) for x in (a, b, c, d))
+    return np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+
+
+def _fan(loop):
+    loop = np.asarray(loop, dtype=np.int64)
+    return np.stack([np.full(len(loop) - 2, loop[0]), loop[1:-1], loop[2:]], 1)
+
+
+def _stamp(kind: str, w: float, h: float, det: Details, depth: float, back) -> Stamp:
+    """A window ('rect', 'arched') or door ('door'): a raised frame (outer sides, front), the
+    reveal down to the recess back (glass, or the door leaf), and for windows with a sill a
+    sill under the frame (the frame's bottom member sits on it)."""
+    fw, fp = det.fw, det.fp
+    if kind == "arched":
+        r = w / 2
+        yc = max(h / 2 - r, -h / 2 + 0.25 * h)
+        ang = np.linspace(0.0, np.pi, 13)
+        inner = np.array([(-r, -h / 2), (r, -h / 2)] + [(r * np.cos(a), yc + r * np.sin(a)) for a in ang])
+        outer = np.array([(-r - fw, -h / 2 - fw), (r + fw, -h / 2 - fw)]
+                         + [((r + fw) * np.cos(a), yc + (r + fw) * np.sin(a)) for a in ang])
+    else:
+        inner = np.array([(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)])
+        outer = inner + np.array([(-fw, -fw), (fw, -fw), (fw, fw), (-fw, fw)])
+    m = len(inner)
+    sill = det.sill_p > fp and kind != "door"
+
+    def lay(p2, z):
+        return np.column_stack([p2, np.full(len(p2), z)])
+
+    X = [lay(outer, 0.0), lay(outer, fp), lay(inner, fp), lay(inner, -depth)]
+    O0, Of, If, Ib = (np.arange(m) + i * m for i in range(4))
+    i = np.arange(m)
+    j = (i + 1) % m
+    tris, want, mats = [], [], []
+
+    def add(t, direction, mat):
+        tris.append(t)
+        want.append(np.broadcast_to(np.asarray(direction, dtype=np.float64), (len(t), 3)))
+        mats.append(np.full(len(t), mat, dtype=np.uint8))
+
+    e = outer[j] - outer[i]
+    side_out = np.column_stack([e[:, 1], -e[:, 0], np.zeros(m)])  # right of a CCW loop: outward
+    keep = i != 0 if sill else np.ones(m, dtype=bool)
+    add(_quads(O0[i][keep], O0[j][keep], Of[j][keep], Of[i][keep]), np.vstack([side_out[keep]] * 2), csg.FRAME)
+    add(_quads(Of[i], Of[j], If[j], If[i]), (0, 0, 1), csg.FRAME)
+    add(_quads(If[i], If[j], Ib[j], Ib[i]), -np.vstack([side_out] * 2), csg.FRAME)
+    add(_fan(Ib), (0, 0, 1), back)
+    hx = float(outer[:, 0].max())
+    ylo = float(outer[:, 1].min())
+    if sill:
+        x0, x1, yb = outer[0, 0], outer[1, 0], outer[0, 1]
+        xs0, xs1, ys0, ps = x0 - det.sill_e, x1 + det.sill_e, yb - det.sill_h, det.sill_p
+        n0 = 4 * m
+        X.append(np.array([(xs0, ys0, 0), (xs1, ys0, 0), (xs1, yb, 0), (xs0, yb, 0),
+                           (xs0, ys0, ps), (xs1, ys0, ps), (xs1, yb, ps), (xs0, yb, ps),
+                           (x0, yb, ps), (x1, yb, ps)], dtype=np.float64))
+        s0, s1, s2, s3, t0, t1, t2, t3, m0, m1 = range(n0, n0 + 10)
+        add(_quads(s0, s1, t1, t0), (0, -1, 0), csg.FRAME)
+        add(_quads(s1, s2, t2, t1), (1, 0, 0), csg.FRAME)
+        add(_quads(s3, s0, t0, t3), (-1, 0, 0), csg.FRAME)
+        add(_fan([t0, t1, t2, m1, m0, t3]), (0, 0, 1), csg.FRAME)
+        add(_fan([s3, O0[0], Of[0], m0, t3]), (0, 1, 0), csg.FRAME)
+        add(_quads(Of[0], Of[1], m1, m0), (0, 1, 0), csg.FRAME)
+        add(_fan([s2, t2, m1, Of[1], O0[1]]), (0, 1, 0), csg.FRAME)
+        hole = np.array([s0, s1, s2, *O0[1:], O0[0], s3], dtype=np.int64)
+        hx, ylo = float(xs1), float(ys0)
+    else:
+        hole = O0.copy()
+    X = np.vstack(X)
+    F = np.vstack(tris)
+    W = np.vstack(want)
+    nrm = np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
+    flip = (nrm * W).sum(1) < 0
+    F[flip] = F[flip][:, ::-1]
+    return Stamp(X, F, np.concatenate(mats), hole, hx, ylo, float(outer[:, 1].max()), -depth,
+                 max(fp, det.sill_p if sill else 0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# mesh assembly
+
+
+class _Buf:
+    def __init__(self):
+        self.V: list = []
+        self.F: list = []
+        self.M: list = []
+        self.n = 0
+
+    def verts(self, v) -> int:
+        v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+        self.V.append(v)
+        self.n += len(v)
+        return self.n - len(v)
+
+    def faces(self, f, mat):
+        f = np.asarray(f, dtype=np.int64).reshape(-1, 3)
+        if len(f):
+            self.F.append(f)
+            self.M.append(np.broadcast_to(np.asarray(mat, dtype=np.uint8), (len(f),)))
+
+    def mesh(self) -> Mesh:
+        return Mesh(np.vstack(self.V), np.vstack(self.F), np.concatenate(self.M))
+
+
+def _cap(P) -> np.ndarray:
+    """Triangles of a CCW-from-above outline, facing up (triangulated in (x, -z))."""
+    return np.asarray(csg.m3.triangulate([np.column_stack([P[:, 0], -P[:, 1]])]), dtype=np.int64).reshape(-1, 3)
+
+
+def plain_mesh(top, base, y0: float, y1: float, side: int) -> Mesh:
+    """The plain prism as one indexed mesh (no boolean): roof cap, ground cap, side faces."""
+    t, b = pg.as2d(top), pg.as2d(base)
+    k = len(t)
+    V = np.vstack([np.column_stack([b[:, 0], np.full(k, y0), b[:, 1]]),
+                   np.column_stack([t[:, 0], np.full(k, y1), t[:, 1]])])
+    ct, cb = _cap(t) + k, _cap(b)[:, ::-1]
+    i = np.arange(k)
+    j = (i + 1) % k
+    F = np.vstack([ct, cb, _quads(i, j, j + k, i + k)])
+    mats = np.concatenate([np.full(len(ct), csg.ROOF), np.full(len(cb), csg.GROUND), np.full(2 * k, side)])
+    return Mesh(V, F, mats)
+
+
+def _angles(poly) -> np.ndarray:
+    """Interior angle (radians) at every vertex of a CCW-from-above outline."""
+    p = pg.as2d(poly)
+    a = p - np.roll(p, 1, axis=0)
+    b = np.roll(p, -1, axis=0) - p
+    cross = -(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])  # > 0: a left turn seen from above (convex)
+    return np.pi - np.arctan2(cross, (a * b).sum(1))
+
+
+def _clearance(angles, inward: float, outward: float) -> np.ndarray:
+    """How far an opening must stay from each corner so that its recess (`inward` deep) stays
+    inside the solid at a convex corner and its frame and sill (`outward`) clear the other
+    facade at a concave one (the corner's mitre line)."""
+    half = np.clip(angles / 2, 1e-3, np.pi - 1e-3)
+    cin = np.where(angles < np.pi, inward / np.tan(half), 0.0)
+    cout = np.where(angles > np.pi, outward / np.tan(np.pi - half), 0.0)
+    return np.maximum(np.maximum(cin, cout), 0.0)
+
+
+def _face_frames(B, T, y0, y1):
+    """Per edge m of the (base, top) outlines: unit t (along the edge), u (up the facade
+    plane), n (out of it), as (k, 3) arrays."""
+    k = len(T)
+    e = np.roll(T, -1, axis=0) - T
+    t = np.column_stack([e[:, 0], np.zeros(k), e[:, 1]])
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+    mid_t = 0.5 * (T + np.roll(T, -1, axis=0))
+    mid_b = 0.5 * (B + np.roll(B, -1, axis=0))
+    up = np.column_stack([mid_t[:, 0] - mid_b[:, 0], np.full(k, y1 - y0), mid_t[:, 1] - mid_b[:, 1]])
+    up -= (up * t).sum(1, keepdims=True) * t
+    up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-300)
+    n = np.cross(t, up)
+    return t, up, n
+
+
+def _point_at(poly, s_cum, s):
+    e, a = _locate(s_cum, s)
+    return poly[e] + a * (poly[e + 1] - poly[e])
+
+
+def _locate(s_cum, s):
+    """(segment index, fraction) of arc length s on a polyline with cumulative lengths s_cum."""
+    e = int(np.clip(np.searchsorted(s_cum, s, side="right") - 1, 0, len(s_cum) - 2))
+    seg = s_cum[e + 1] - s_cum[e]
+    return e, float((s - s_cum[e]) / seg) if seg > 0 else 0.0
+
+
+def _flatten(top, base, cuts, tilted):
+    """The outline with every span in `cuts` [(vertex ids of the run, cumulative top lengths,
+    s_a, s_b, column)] replaced by one straight edge (its chord), so that each opening on a
+    curved facade lies on a plane. Returns (top, base, face of each column, source edge of
+    every new edge) or None when the tilted base cannot follow."""
+    nv = len(top)
+    removed = set()
+    on_edge: dict[int, list] = {}
+    at_vertex: dict[int, list] = {}
+    for vid, s_cum, sa, sb, col in cuts:
+        ends = []
+        for tag, s in (("a", sa), ("b", sb)):
+            e, a = _locate(s_cum, s)
+            seg = s_cum[e + 1] - s_cum[e]
+            snap = 1e-3 * seg
+            if a * seg <= snap:
+                ends.append(("v", e))
+                at_vertex.setdefault(int(vid[e]), []).append((tag, col))
+            elif (1 - a) * seg <= snap:
+                ends.append(("v", e + 1))
+                at_vertex.setdefault(int(vid[e + 1]), []).append((tag, col))
+            else:
+                ends.append(("e", e))
+                on_edge.setdefault(int(vid[e]), []).append((a, tag, col, int(vid[e]), int(vid[e + 1])))
+        # run vertices strictly inside the span go
+        first = ends[0][1] + 1
+        last = ends[1][1] if ends[1][0] == "e" else ends[1][1] - 1
+        for q in range(first, last + 1):
+            removed.add(int(vid[q]))
+    pts, src, face = [], [], {}
+    for i in range(nv):
+        if i not in removed:
+            for tag, col in at_vertex.get(i, ()):
+                if tag == "a":
+                    face[col] = len(pts)
+            pts.append(top[i])
+            src.append(i)
+        for a, tag, col, i0, i1 in sorted(on_edge.get(i, ()), key=lambda c: c[0]):
+            if tag == "a":
+                face[col] = len(pts)
+            pts.append(top[i0] + a * (top[i1] - top[i0]))
+            src.append(i)
+    T = np.array(pts)
+    src = np.array(src, dtype=np.int64)
+    if not tilted:
+        return T, T, face, src
+    d = (pg.outward_normals(top) * (base - top)).sum(1)  # each edge's outward offset at the base
+    B = pg.offset_edges(T, d[src])
+    if B is None:
         return None
-    H = y1 - y0
-    # extend the core beyond the mass vertically (along its own facade slopes)
-    lam_lo, lam_hi = -0.1, 1.1
-    b_ext = ib + lam_lo * (it - ib)
-    t_ext = ib + lam_hi * (it - ib)
-    V, F = csg.prism_between(b_ext, t_ext, y0 + lam_lo * H, y0 + lam_hi * H)
-    try:
-        core = parts.add(csg.solid(V, F), "const", inner_mat)
-    except csg.CSGError:
-        return None
-    allp = np.vstack([base, top])
-    lo = allp.min(axis=0) - 0.1 * H - depth - 1e-3
-    hi = allp.max(axis=0) + 0.1 * H + depth + 1e-3
-    slabs = [parts.add(csg.box((lo[0], ya, lo[1]), (hi[0], yb, hi[1])), "const", band_mat) for ya, yb in bands]
-    if not slabs:
-        return None
-    return csg.compose(slabs) - core
+    return T, B, face, src
+
+
+# ---------------------------------------------------------------------------------------------
+# the grammar
+
+
+def _sections(style: Style, det: Details | None, y0, y1, floors, fh, ground, ribbon_depth, no_ribbon_floor0):
+    """The body split along y into sections (ya, yb, offset, material, floor): walls (offset 0,
+    floor >= 0: they hold that floor's openings) and bands offset from the outline (a plinth,
+    a cornice per floor line, the crowning cornice, ribbon grooves and their sill ledges,
+    curtain-wall grooves)."""
+    side = csg.GLASS if style.wall == "glass" else csg.WALL
+    if det is None:
+        return [(y0, y1, 0.0, side, 0)]
+    out = []
+    y = y0
+    if ground:
+        out.append((y0, y0 + det.plinth_h, det.plinth_o, csg.FRAME, -1))
+        y = y0 + det.plinth_h
+    curtain = style.wall == "glass"
+    for f in range(floors):
+        top = y0 + (f + 1) * fh
+        if f < floors - 1:
+            hi = top - (style.r(0.06) if curtain else det.cornice_h / 2)
+        else:
+            hi = y1 - (det.top_h / 2 if curtain else det.top_h)
+        if ribbon_depth and not (f == 0 and no_ribbon_floor0):
+            r0, r1 = y0 + (f + 0.3) * fh, y0 + (f + 0.8) * fh
+            lh = det.sill_h if det.sill_p > 0 else 0.0
+            out.append((y, r0 - lh, 0.0, side, -1))
+            if lh:
+                out.append((r0 - lh, r0, det.sill_p, csg.FRAME, -1))
+            out.append((r0, r1, -ribbon_depth, csg.GLASS, -2))
+            out.append((r1, hi, 0.0, side, -1))
+        else:
+            out.append((y, hi, 0.0, side, f))
+        if f < floors - 1:
+            if curtain:
+                g = style.r(0.06)
+                out.append((hi, top + g, -style.r(0.1), csg.FRAME, -1))
+                y = top + g
+            else:
+                out.append((hi, top + det.cornice_h / 2, det.cornice_o, csg.FRAME, -1))
+                y = top + det.cornice_h / 2
+        else:
+            out.append((hi, y1, det.top_o / 2 if curtain else det.top_o, csg.FRAME, -1))
+    return out
+
+
+def _offsets(P, dists) -> dict:
+    """Uniform mitred offsets of a CCW outline for several distances (one normal computation):
+    {d: outline or None when it folds or crosses itself}."""
+    n1 = pg.outward_normals(P)
+    n0 = np.roll(n1, 1, axis=0)
+    bis = n0 + n1
+    bis /= np.maximum(np.linalg.norm(bis, axis=1, keepdims=True), 1e-300)
+    mit = bis / np.maximum((bis * n0).sum(1), 1e-9)[:, None]
+    e0 = np.roll(P, -1, axis=0) - P
+    de = np.roll(mit, -1, axis=0) - mit
+    out = {}
+    for d in dists:
+        if d == 0.0:
+            out[d] = P
+            continue
+        Q = P + d * mit
+        ok = np.isfinite(Q).all() and ((e0 * (e0 + d * de)).sum(1) > 0).all()
+        out[d] = Q if ok and pg.is_simple(Q) and pg.area_from_above(Q) > 0 else None
+    return out
 
 
 def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True, runs=None) -> tuple[Mesh, dict]:
     """Mesh of a mass between `base` (at y0) and `top` (at y1), both CCW with the same vertex
     count, detailed by the facade grammar. `runs` (edge index lists) overrides the facade
-    grouping. Returns (mesh, info) where info is plain data."""
+    grouping. `door`: the block stands on the ground (a door and a plinth). Returns (mesh,
+    info) where info is plain data. The mesh is built directly as one indexed surface (no
+    boolean): every section, band, opening surround and wall strip shares its border vertices
+    with its neighbours, so it is closed and 2-manifold by construction."""
     top = pg.as2d(top)
     base = pg.as2d(base)
     H = float(y1 - y0)
-    parts = csg.Parts()
     curtain = style.wall == "glass"
-    V, F = csg.prism_between(base, top, y0, y1)
     side = csg.GLASS if curtain else csg.WALL
-    body = None  # built below: the plain prism, or the prism with sill courses
     floors = max(1, int(round(H / style.floor_height)))
     fh = H / floors
     info = {"floors": floors, "floor_height": float(fh), "windows": 0, "door": False,
-            "window": style.window, "wall": style.wall}
+            "window": style.window, "wall": style.wall, "grammar_openings": []}
     if style.window == "none" and not curtain:
-        return parts.mesh(parts.add(csg.solid(V, F), "body", side)), info
+        return plain_mesh(top, base, y0, y1, side), info
+    det = Details.of(style, fh)
+    if det.margin < 2e-6:  # details far below a millimetre of workspace: float32 would fold them
+        return plain_mesh(top, base, y0, y1, side), info
+    kscale = min(1.0, fh * style.scale / 3.0)
+    nv = len(top)
+    tilted = not np.array_equal(base, top)
     wall = WALLS[style.wall]
-    depth = min(style.r(wall["depth"]), 0.08 * fh * floors, 0.2 * np.sqrt(abs(pg.area_from_above(top))))
-    out = max(style.r(0.5), 2 * depth)
+    depth = min(style.r(wall["depth"]), 0.08 * H, 0.2 * np.sqrt(abs(pg.area_from_above(top))))
+    outward = max(det.fp, det.sill_p)
+    # the recesses of facing facades must not meet, nor their frames across a gap
+    probe = [-1.05 * depth, -0.525 * depth, -0.2625 * depth, 1.05 * outward]
+    chk = [_offsets(top, probe)] + ([_offsets(base, probe)] if tilted else [])
+    depth = next((-d / 1.05 for d in probe[:3] if all(c[d] is not None for c in chk)), 0.0)
+    frames_fit = all(c[probe[3]] is not None for c in chk)
     runs_idx = runs if runs is not None else facade_runs(top)
+    ribbon = style.window == "ribbon" and not curtain and depth > 0
+    if style.window == "ribbon" and not curtain and not ribbon:
+        info["ribbon_fallback"] = "outline too small to inset; no ribbon windows"
+    punched = style.window in ("rect", "arched") and not curtain and depth > 0 and frames_fit
+    want_door = bool(door) and depth > 0 and frames_fit
+    if not frames_fit and style.window in ("rect", "arched"):
+        info["openings_fallback"] = "facades too close to each other for window frames"
+    kind = "arched" if style.window == "arched" else "rect"
+    win_h = (0.55 if kind == "arched" else 0.5) * fh
+    win_lo = (0.3 if kind == "arched" else 0.35) * fh
     spacing = style.window_spacing
-    cutters: list = []
-    adds: list = []
-    win_h = (0.6 if style.window == "arched" else 0.5) * fh
-    y_frac = 0.35 + 0.5 * win_h / fh  # window centre height within its floor
     min_w = style.r(0.6)
-    counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
-    skip = None
-    if counts.sum() * floors > MAX_OPENINGS:
-        spacing *= counts.sum() * floors / MAX_OPENINGS
-        info["window_spacing_stretched"] = float(spacing * style.scale)
-        counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
-        if counts.sum() * floors > MAX_OPENINGS:
+    nrm_top = pg.outward_normals(top)
+
+    # --- tiles: which columns get an opening, and how wide ---------------------------------
+    cols = []  # per column: run vertices, sigma along the run, window width w, door width dw
+    w_min = style.r(0.45) * kscale
+    if punched or want_door:
+        dh_in = depth
+        if tilted:
+            d_edge = (nrm_top * (base - top)).sum(1)
+            dh_in = depth / max(float((H / np.sqrt(H ** 2 + d_edge ** 2)).min()), 0.3)
+        clear = _clearance(_angles(top), dh_in, outward) + det.margin
+        seg_t = np.linalg.norm(np.roll(top, -1, axis=0) - top, axis=1)
+        seg_b = np.linalg.norm(np.roll(base, -1, axis=0) - base, axis=1)
+
+        flat_extra = det.margin + 0.3 * depth
+        slant0 = slant1 = np.zeros(nv)
+        if tilted:
+            # a tilted neighbour slants this facade's side: across an opening's height (at most
+            # half a floor either way) the side comes that much closer
+            te, ue, _ = _face_frames(base, top, y0, y1)
+            D = np.column_stack([top[:, 0] - base[:, 0], np.full(nv, H), top[:, 1] - base[:, 1]])
+            D1 = np.roll(D, -1, axis=0)
+            hv = 0.5 * fh / np.maximum(ue[:, 1], 0.3)
+            slant0 = np.abs((D * te).sum(1)) / np.maximum(np.abs((D * ue).sum(1)), 1e-12) * hv
+            slant1 = np.abs((D1 * te).sum(1)) / np.maximum(np.abs((D1 * ue).sum(1)), 1e-12) * hv
+
+        def layout(spacing):
+            """Per run: its tiles' columns (sigma, window width, room) and how many windows
+            fit (a tile too narrow for a framed window next to a corner gets none)."""
+            counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
+            per_run = []
+            for ri, edges in enumerate(runs_idx):
+                n = int(counts[ri])
+                if n == 0:
+                    per_run.append(None)
+                    continue
+                lt, lb = float(seg_t[edges].sum()), float(seg_b[edges].sum())
+                L = min(lt, lb)
+                tw = L / n
+                vid = _run_vertices(edges, nv)
+                sig = (np.arange(n) + 0.5) / n
+                # on a curved run each opening gets its own flat facet, a little wider than it
+                extra = flat_extra if len(edges) > 1 else 0.0
+                room = np.minimum(np.minimum(0.5 * tw - det.margin, sig * L - clear[vid[0]] - slant0[edges[0]]),
+                                  (1 - sig) * L - clear[vid[-1]] - slant1[edges[-1]]) - extra
+                w = np.minimum(min(0.45 * spacing, 0.6 * tw), 2 * (room - det.fw - det.sill_e))
+                per_run.append((vid, lt, tw, sig, room, w))
+            cost = np.array([0 if r is None else int((r[5] >= w_min).sum()) for r in per_run]) * (floors if punched else 1)
+            return per_run, cost, widths
+
+        per_run, cost, widths = layout(spacing)
+        if cost.sum() > MAX_OPENINGS:
+            spacing *= cost.sum() / MAX_OPENINGS
+            info["window_spacing_stretched"] = float(spacing * style.scale)
+            per_run, cost, widths = layout(spacing)
+        skip = set()
+        if cost.sum() > MAX_OPENINGS:
             # many short facades (a crenellated outline) each keep a window per floor whatever
             # the spacing: the budget is the block's, so the facades with the widest tiles keep
             # theirs and the rest stay plain
-            skip = _over_budget(counts * floors, widths, MAX_OPENINGS)
+            skip = _over_budget(cost, widths, MAX_OPENINGS)
             info["windowless_facades"] = len(skip)
-    tiles = tile_frames(base, top, y0, y1, runs_idx, floors, fh, y_frac, spacing, min_w, skip)
-    door_tile = None
-    if door:
-        ground = np.nonzero((tiles["floor"] == 0) & (tiles["width"] >= style.r(1.5)))[0]
-        if len(ground):
-            k = int(ground[np.argmax(tiles["n"][ground, 2])])  # the tile facing +z most
-            door_tile = k
-            dw = min(style.r(1.2), 0.7 * float(tiles["width"][k]))
-            dh = min(style.r(2.4), 0.8 * fh)
-            u = tiles["u"][k]
-            o = tiles["origin"][k] - u * ((tiles["origin"][k][1] - y0) / u[1])  # down the facade to y0
-            mat = csg.frame_matrix(o, tiles["t"][k], u, tiles["n"][k])
-            cutters.append(parts.add(csg.box((-dw / 2, -style.r(0.3), -depth), (dw / 2, dh, out), mat), "const", csg.FRAME))
-            info["door"] = True
-
-    sill_out = style.r(wall["sill"])
-    sill_levels = []
-    if curtain:
-        g = style.r(0.06)
-        bands = [(y0 + i * fh - g, y0 + i * fh + g) for i in range(1, floors)]
-        if bands:
-            c = _band_cutters(parts, base, top, y0, y1, bands, style.r(0.1), csg.FRAME, csg.FRAME)
-            if c is not None:
-                cutters.append(c)
-    elif style.window == "ribbon":
-        bands = [(y0 + (f + 0.3) * fh, y0 + (f + 0.8) * fh) for f in range(floors)]
-        c = _band_cutters(parts, base, top, y0, y1, bands, depth, csg.GLASS, csg.FRAME)
-        if c is not None:
-            cutters.append(c)
-            info["windows"] = floors
-            sill_levels = [y0 + (f + 0.3) * fh for f in range(floors)]
-        else:
-            info["ribbon_fallback"] = "outline too small to inset; no ribbon windows"
-    else:
-        w_all = np.minimum(0.45 * spacing, 0.6 * tiles["width"])
-        mats = np.stack([tiles["t"], tiles["u"], tiles["n"], tiles["origin"]], axis=2)  # (N, 3, 4)
-        cache: dict = {}
-        cuts, kept = [], []
-        for ti in range(len(w_all)):
-            if ti == door_tile:
+        for ri, r in enumerate(per_run):
+            if r is None:
                 continue
-            w = float(w_all[ti])
-            key = round(w, 9)
-            loc = cache.get(key)
-            if loc is None:
-                if style.window == "arched":
-                    loc = csg.hull(_window_cutter(style, "arched", w, win_h, depth, out))
-                else:
-                    loc = csg.box((-w / 2, -win_h / 2, -depth), (w / 2, win_h / 2, out))
-                cache[key] = loc
-            cuts.append(loc.transform(mats[ti]))
-            kept.append(ti)
-            info["windows"] += 1
-        if cuts:
-            # windows never overlap each other: compose them (no boolean) under one id; each
-            # output triangle finds its window (nearest centre) to tell glass from reveal
-            cutters.append(parts.add(csg.compose(cuts), "cutgroup",
-                                     (tiles["origin"][kept], tiles["n"][kept], tiles["t"][kept])))
-        sill_levels = sorted({float(y0 + (f + 0.35) * fh) for f in np.unique(tiles["floor"]).astype(int)})
-    if sill_out > 0 and sill_levels:
-        sh = style.r(0.08)
-        gap = min(style.r(0.02), 0.05 * win_h)
-        rings = []
-        vertical = bool(np.allclose(base, top, atol=1e-12))
-        bands = [(ys - gap - sh, ys - gap) for ys in sill_levels]
-        q = pg.offset_edges(top, sill_out) if vertical else None
-        if q is not None and all(y0 < a < b < y1 for a, b in bands):
-            # vertical facades: the sill courses are part of the body mesh itself (no union)
-            BV, BF = banded_prism(top, q, y0, y1, bands)
-            body = parts.add(csg.solid(BV, BF), "body", (side, bands))
-            sill_levels = []
-        outl = _ring_outlines(base, top, sill_out, min(style.r(0.05), 0.5 * depth), sh, H) if sill_levels else None
-        proto = None
-        for ys in sill_levels if outl is not None else ():
-            if vertical:  # same outline on every floor: extrude once, translate copies
-                if proto is None:
-                    proto = _sill_ring(outl, y0, y1, 0.0, sh)
-                ring = proto.translate((0.0, ys - gap - sh, 0.0)) if proto is not None else None
-            else:
-                ring = _sill_ring(outl, y0, y1, ys - gap - sh, ys - gap)
-            if ring is not None:
-                rings.append(ring)
-        if rings:  # disjoint rings: compose them, one union (much cheaper than a batch union)
-            adds.append(parts.add(csg.compose(rings), "const", csg.FRAME))
-    if body is None:
-        body = parts.add(csg.solid(V, F), "body", side)
-    if not cutters and not adds:
-        return parts.mesh(body), info
-    try:
-        res = body
-        if adds:
-            res = M.batch_boolean([res] + adds, csg.m3.OpType.Add)
-        if cutters:
-            res = M.batch_boolean([res] + cutters, csg.m3.OpType.Subtract)
-        mesh = parts.mesh(res)
-        problem = csg.mesh_problem(mesh, watertight=False)
-        if problem is not None:
-            raise csg.CSGError(problem)
-    except csg.CSGError as e:
-        plain = csg.Parts()
-        mesh = plain.mesh(plain.add(csg.solid(V, F), "body", side))
-        info.update(windows=0, door=False, openings_fallback=str(e))
-    return mesh, info
+            vid, lt, tw, sig, room, w = r
+            edges = runs_idx[ri]
+            s_cum = np.concatenate([[0.0], np.cumsum(seg_t[edges])])
+            e_loc = np.clip(np.searchsorted(s_cum, sig * lt, side="right") - 1, 0, len(edges) - 1)
+            for i in range(len(sig)):
+                cols.append({"vid": vid, "s_cum": s_cum, "sig": float(sig[i]), "w": float(w[i]) if ri not in skip else 0.0,
+                             "room": float(room[i]), "tw": tw, "dw": 0.0, "edge": int(edges[e_loc[i]])})
+    # the door: on a wide enough ground-floor tile, the one facing +z the most
+    if want_door and cols:
+        best, best_nz = None, -np.inf
+        for c in cols:
+            dw = min(style.r(1.2), 0.7 * c["tw"], 2 * (c["room"] - det.fw))
+            if c["tw"] < style.r(1.5) or dw < style.r(0.7) * kscale:
+                continue
+            nz = float(nrm_top[c["edge"], 1])
+            if nz > best_nz + 1e-9:
+                best, best_nz = c, nz
+        if best is not None:
+            best["dw"] = min(style.r(1.2), 0.7 * best["tw"], 2 * (best["room"] - det.fw))
+    # a ribbon block's ground floor has the door and punched windows instead of its ribbon
+    no_rib0 = ribbon and any(c["dw"] > 0 for c in cols)
+    cols = [c for c in cols if ((punched or no_rib0) and c["w"] >= w_min) or c["dw"] > 0]
+
+    # --- flatten curved facades under their openings ----------------------------------------
+    T, B = top, base
+    cuts = []
+    for ci, c in enumerate(cols):
+        vid = c["vid"]
+        if len(vid) == 2:
+            c["face"], c["fsig"] = int(vid[0]), c["sig"]
+            continue
+        s_cum = c["s_cum"]
+        s = c["sig"] * s_cum[-1]
+        hx = max(c["w"] / 2 + det.fw + det.sill_e if (punched or no_rib0) else 0.0, c["dw"] / 2 + det.fw)
+        need = hx + flat_extra
+        half = need
+        for _ in range(6):  # the chord is shorter than the arc: widen the span until it fits
+            ends = [_point_at(top[vid], s_cum, q) for q in (s - half, s + half)]
+            chord = 0.5 * float(np.linalg.norm(ends[1] - ends[0]))
+            if chord >= need:
+                break
+            half *= 1.0001 * need / max(chord, 1e-300)
+        if chord < need or s - half < 0.0 or s + half > s_cum[-1]:
+            c["drop"] = True
+            continue
+        if cuts and cuts[-1][0] is vid and cuts[-1][3] > s - half:  # meets its neighbour's facet
+            c["drop"] = True
+            continue
+        cuts.append((vid, s_cum, s - half, s + half, ci))
+        c["fsig"] = 0.5
+    if cuts:
+        res = _flatten(top, base, cuts, tilted)
+        if res is None:  # a tilted curved facade whose base cannot follow: no openings there
+            cols = [c for c in cols if len(c["vid"]) == 2]
+        else:
+            T, B, face, src = res
+            first = np.ones(len(src), dtype=bool)
+            first[1:] = src[1:] != src[:-1]
+            new_of_old = dict(zip(src[first].tolist(), np.nonzero(first)[0].tolist()))
+            for ci, c in enumerate(cols):
+                if c.get("drop"):
+                    continue
+                c["face"] = face[ci] if ci in face else new_of_old[c["face"]]
+    cols = [c for c in cols if not c.get("drop") and c.get("face") is not None]
+    k = len(T)
+
+    # --- sections and their rings ------------------------------------------------------------
+    secs = _sections(style, det, y0, y1, floors, fh, bool(door), depth if ribbon else 0.0, no_rib0)
+    offs = sorted({s[2] for s in secs})
+    ot = _offsets(T, offs)
+    ob = _offsets(B, offs) if tilted else ot
+    outl = {o: (ob[o], ot[o]) for o in offs}
+    if any(ob[o] is None or ot[o] is None for o in offs):
+        # a band that cannot be offset (a sliver of an outline): that band is plain wall
+        secs = [(ya, yb, 0.0, side, f) if outl[o][0] is None or outl[o][1] is None else (ya, yb, o, mat, f)
+                for ya, yb, o, mat, f in secs]
+        outl[0.0] = (B, T)
+    buf = _Buf()
+    ns = len(secs)
+    ya_s = np.array([s[0] for s in secs])
+    yb_s = np.array([s[1] for s in secs])
+    off_s = [s[2] for s in secs]
+    shared = np.array([i > 0 and off_s[i - 1] == off_s[i] for i in range(ns)])
+    # ring levels: each section's bottom (unless it continues the one below) and top
+    lv_y, lv_o, lo_idx, hi_idx = [], [], np.zeros(ns, dtype=np.int64), np.zeros(ns, dtype=np.int64)
+    for i in range(ns):
+        if not shared[i]:
+            lo_idx[i] = len(lv_y)
+            lv_y.append(ya_s[i])
+            lv_o.append(off_s[i])
+        else:
+            lo_idx[i] = hi_idx[i - 1]
+        hi_idx[i] = len(lv_y)
+        lv_y.append(yb_s[i])
+        lv_o.append(off_s[i])
+    lv_y = np.array(lv_y)
+    lam = (lv_y - y0) / H
+    pts = np.empty((len(lv_y), k, 3))
+    for o in set(lv_o):
+        sel = np.array([x == o for x in lv_o])
+        b, t = outl[o]
+        p = b[None] + lam[sel, None, None] * (t - b)[None]
+        pts[sel, :, 0] = p[..., 0]
+        pts[sel, :, 2] = p[..., 1]
+    pts[:, :, 1] = lv_y[:, None]
+    r0 = buf.verts(pts.reshape(-1, 3))
+    lo_r = r0 + lo_idx * k  # first vertex of each section's bottom / top ring
+    hi_r = r0 + hi_idx * k
+    ii = np.arange(k)
+    jj = (ii + 1) % k
+    # steps between two offsets: a horizontal ring of quads; (lower i, lower j, upper j, upper i)
+    # faces down under a step out and up under a step in (e x (e + d n) = -d |e| y)
+    st_i = np.nonzero(~shared[1:])[0] + 1
+    if len(st_i):
+        a = hi_r[st_i - 1][:, None]
+        b = lo_r[st_i][:, None]
+        buf.faces(_quads((a + ii).ravel(), (a + jj).ravel(), (b + jj).ravel(), (b + ii).ravel()), csg.FRAME)
+    buf.faces(_cap(outl[secs[0][2]][0])[:, ::-1] + lo_r[0], csg.GROUND)
+    buf.faces(_cap(outl[secs[-1][2]][1]) + hi_r[-1], csg.ROOF)
+
+    # --- openings ------------------------------------------------------------------------------
+    t_f, u_f, n_f = _face_frames(B, T, y0, y1)
+    floor_sec = np.full(floors, -1, dtype=np.int64)
+    for si, s in enumerate(secs):
+        if s[4] >= 0:
+            floor_sec[s[4]] = si
+    stamps: dict = {}
+    groups: dict = {}  # stamp key -> lists of face, section, yc, fsig, edge
+    win_floors = np.nonzero(floor_sec >= 0)[0] if (punched or no_rib0) else np.zeros(0, dtype=np.int64)
+    for c in cols:
+        m = c["face"]
+        fl = win_floors
+        if c["dw"] > 0 and floor_sec[0] >= 0:
+            si = int(floor_sec[0])
+            ya, yb = secs[si][0], secs[si][1]
+            dh_max = (yb - ya) / max(u_f[m, 1], 1e-6) - 2 * det.fw - 4 * det.margin - (depth + det.fp) * abs(n_f[m, 1])
+            dh = min(style.r(2.3), 0.8 * fh, dh_max)
+            if dh >= style.r(1.2) * kscale:
+                key = ("door", round(c["dw"], 12), round(dh, 12))
+                if key not in stamps:
+                    stamps[key] = _stamp("door", c["dw"], dh, det, depth, csg.FRAME)
+                st = stamps[key]
+                yc = ya + 2 * det.margin + (dh / 2 + det.fw) * u_f[m, 1] + max(0.0, -n_f[m, 1]) * st.zhi + max(0.0, n_f[m, 1]) * depth
+                g = groups.setdefault(key, ([], [], [], [], []))
+                for lst, v in zip(g, (m, si, yc, c["fsig"], c["edge"])):
+                    lst.append(np.array([v]))
+                fl = fl[fl != 0]
+        if len(fl) and c["w"] >= w_min:
+            key = (kind, round(c["w"], 12))
+            if key not in stamps:
+                stamps[key] = _stamp(kind, c["w"], win_h, det, depth, csg.GLASS)
+            g = groups.setdefault(key, ([], [], [], [], []))
+            for lst, v in zip(g, (np.full(len(fl), m), floor_sec[fl], y0 + fl * fh + win_lo + win_h / 2,
+                                  np.full(len(fl), c["fsig"]), np.full(len(fl), c["edge"]))):
+                lst.append(v)
+    inst_face, inst_sec, inst_v0, inst_key = [], [], [], []
+    counted: dict = {}
+    for key, g in groups.items():
+        st = stamps[key]
+        m, si, yc, fs, ed = (np.concatenate(x) for x in g)
+        uy, ny = u_f[m, 1], n_f[m, 1]
+        ylo = yc + np.minimum(st.ylo * uy + st.zlo * ny, st.ylo * uy + st.zhi * ny)
+        yhi = yc + np.maximum(st.yhi * uy + st.zlo * ny, st.yhi * uy + st.zhi * ny)
+        ok = (ylo >= ya_s[si] + det.margin) & (yhi <= yb_s[si] - det.margin)
+        if not ok.all():
+            m, si, yc, fs, ed = m[ok], si[ok], yc[ok], fs[ok], ed[ok]
+        if not len(m):
+            continue
+        lam = ((yc - y0) / H)[:, None]
+        m1 = (m + 1) % k
+        pa = B[m] + lam * (T[m] - B[m])
+        pb = B[m1] + lam * (T[m1] - B[m1])
+        cxz = pa + fs[:, None] * (pb - pa)
+        C = np.column_stack([cxz[:, 0], yc, cxz[:, 1]])
+        X = st.X
+        Xw = (C[:, None, :] + X[None, :, 0:1] * t_f[m][:, None, :] + X[None, :, 1:2] * u_f[m][:, None, :]
+              + X[None, :, 2:3] * n_f[m][:, None, :])
+        # the last word: the opening's border lies inside its wall strip, clear of its sides
+        # (the layout's margins are estimates on slanted, flattened or odd facades)
+        Q = np.stack([pts[lo_idx[si], m], pts[lo_idx[si], m1], pts[hi_idx[si], m1], pts[hi_idx[si], m]], 1)
+        E = np.roll(Q, -1, axis=1) - Q
+        rel = Xw[:, None, st.hole, :] - Q[:, :, None, :]
+        side_d = (np.cross(E[:, :, None, :], rel) * n_f[m][:, None, None, :]).sum(-1)
+        inside = (side_d > det.margin * np.linalg.norm(E, axis=2)[:, :, None]).all(axis=(1, 2))
+        if not inside.all():
+            m, si, ed, Xw = m[inside], si[inside], ed[inside], Xw[inside]
+            if not len(m):
+                continue
+        v0 = buf.verts(Xw.reshape(-1, 3))
+        starts = v0 + np.arange(len(m)) * len(X)
+        buf.faces((st.F[None] + starts[:, None, None]).reshape(-1, 3), np.tile(st.M, len(m)))
+        inst_face.append(m)
+        inst_sec.append(si)
+        inst_v0.append(starts)
+        inst_key += [key] * len(m)
+        what = "door" if key[0] == "door" else "window"
+        for e, n in zip(*np.unique(ed, return_counts=True)):
+            counted[(int(e), what)] = counted.get((int(e), what), 0) + int(n)
+        if what == "door":
+            info["door"] = True
+        else:
+            info["windows"] += int(len(m))
+
+    # --- walls: plain quads, or a strip triangulated around its openings ---------------------
+    mat_s = np.array([s[3] for s in secs], dtype=np.uint8)
+    keep = np.ones((ns, k), dtype=bool)
+    if inst_face:
+        inst_face = np.concatenate(inst_face)
+        inst_sec = np.concatenate(inst_sec)
+        inst_v0 = np.concatenate(inst_v0)
+        keep[inst_sec, inst_face] = False
+    si_k, m_k = np.nonzero(keep)
+    a, b = lo_r[si_k], hi_r[si_k]
+    buf.faces(_quads(a + m_k, a + jj[m_k], b + jj[m_k], b + m_k), np.tile(mat_s[si_k], 2))
+    if len(inst_key):
+        V = np.vstack(buf.V)
+        order = np.lexsort((inst_v0, inst_face, inst_sec))
+        gkey = inst_sec[order] * k + inst_face[order]
+        bounds = np.nonzero(np.diff(gkey))[0] + 1
+        tri_cache: dict = {}
+        for grp in np.split(order, bounds):
+            si, m = int(inst_sec[grp[0]]), int(inst_face[grp[0]])
+            lo, hi, m1 = int(lo_r[si]), int(hi_r[si]), (m + 1) % k
+            loops = [np.array([lo + m, lo + m1, hi + m1, hi + m])]
+            loops += [inst_v0[q] + stamps[inst_key[q]].hole[::-1] for q in grp]
+            allids = np.concatenate(loops)
+            rel = V[allids] - V[lo + m]
+            loc = np.column_stack([rel @ t_f[m], rel @ u_f[m]])
+            ck = (tuple(len(x) for x in loops), np.round(loc, 10).tobytes())
+            tri = tri_cache.get(ck)
+            if tri is None:
+                cut = np.cumsum([len(x) for x in loops])[:-1]
+                tri = np.asarray(csg.m3.triangulate(np.split(loc, cut)), dtype=np.int64).reshape(-1, 3)
+                tri_cache[ck] = tri
+            buf.faces(allids[tri], mat_s[si])
+    info["grammar_openings"] = _openings_list(counted, kind, nv, floors if ribbon else 0, no_rib0)
+    if ribbon:  # one continuous strip per floor (on the ground floor a door replaces it)
+        info["windows"] += floors - (1 if no_rib0 else 0)
+    return buf.mesh(), info
 
 
-def banded_prism(outline, outer, y0: float, y1: float, bands):
-    """A vertical prism over `outline` whose cross-section is `outer` (same vertex count, CCW)
-    inside each band (ya, yb): a body with continuous sill courses, built as one mesh."""
-    O = pg.as2d(outline)
-    Q = pg.as2d(outer)
-    k = len(O)
-
-    def ring(P, y):
-        return np.column_stack([P[:, 0], np.full(k, y), P[:, 1]])
-
-    verts, faces = [], []
-    count = 0
-
-    def block(P, y):
-        nonlocal count
-        verts.append(ring(P, y))
-        count += k
-        return count - k
-
-    i = np.arange(k)
-    j = (i + 1) % k
-
-    def wall(lo, hi):
-        faces.append(np.stack([lo + i, lo + j, hi + j], 1))
-        faces.append(np.stack([lo + i, hi + j, hi + i], 1))
-
-    def cap(P, start, up):
-        t = np.asarray(csg.m3.triangulate([np.column_stack([P[:, 0], -P[:, 1]])]), dtype=np.int64).reshape(-1, 3)
-        faces.append(t + start if up else (t + start)[:, ::-1])
-
-    # annulus between outer (start qs) and inner (start os) at one level
-    ann = np.asarray(csg.m3.triangulate([np.column_stack([Q[:, 0], -Q[:, 1]]),
-                                         np.column_stack([O[::-1, 0], -O[::-1, 1]])]), dtype=np.int64).reshape(-1, 3)
-
-    def annulus(qs, os_, up):
-        idx = np.concatenate([qs + np.arange(k), os_ + (k - 1 - np.arange(k))])
-        t = idx[ann]
-        faces.append(t if up else t[:, ::-1])
-
-    b0 = block(O, y0)
-    cap(O, b0, False)
-    prev = b0
-    for a, b in bands:
-        oa, qa, qb, ob = block(O, a), block(Q, a), block(Q, b), block(O, b)
-        wall(prev, oa)
-        annulus(qa, oa, False)
-        wall(qa, qb)
-        annulus(qb, ob, True)
-        prev = ob
-    t1 = block(O, y1)
-    wall(prev, t1)
-    cap(O, t1, True)
-    return np.vstack(verts), np.vstack(faces)
-
-
-def _ring_outlines(base, top, out, embed, height, H):
-    """Outer/inner ring outlines at the base and top levels (offsets are linear in the level
-    because every facade keeps its edge directions). None when an offset folds."""
-    tilt = float(np.abs(top - base).max()) / H * height
-    ob, ot = pg.offset_edges(base, out), pg.offset_edges(top, out)
-    ib, it = pg.offset_edges(base, -(embed + tilt)), pg.offset_edges(top, -(embed + tilt))
-    if ob is None or ot is None or ib is None or it is None:
-        return None
-    return ob, ot, ib, it
-
-
-def _sill_ring(rings, y0, y1, ya, yb):
-    """A continuous sill course [ya, yb] from precomputed ring outlines."""
-    ob, ot, ib, it = rings
-    lam = ((ya + yb) / 2 - y0) / (y1 - y0)
-    o = ob + lam * (ot - ob)
-    i = ib + lam * (it - ib)
-    cs = csg.m3.CrossSection([np.column_stack([o[:, 0], -o[:, 1]]), np.column_stack([i[:, 0], -i[:, 1]])[::-1]])
-    if cs.is_empty():
-        return None
-    return cs.extrude(yb - ya).rotate((-90.0, 0.0, 0.0)).translate((0.0, ya, 0.0))
+def _openings_list(counted: dict, kind: str, nv: int, ribbon_floors: int, no_rib0: bool) -> list[dict]:
+    """params['grammar_openings']: counts per footprint edge, kind and shape (docs/generation.md)."""
+    shape = "custom" if kind == "arched" else "rect"
+    rows = {}
+    for (edge, what), n in counted.items():
+        sh = "rect" if what == "door" else shape
+        rows[(edge, what, sh)] = rows.get((edge, what, sh), 0) + n
+    rib = ribbon_floors - (1 if no_rib0 else 0)
+    if rib > 0:
+        for e in range(nv):
+            rows[(e, "window", "rect")] = rows.get((e, "window", "rect"), 0) + rib
+    return [{"face": int(e), "kind": w, "shape": s, "count": int(n)} for (e, w, s), n in sorted(rows.items())]

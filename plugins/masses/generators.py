@@ -163,8 +163,8 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
             if f < 1.0:
                 extra["tilt_scaled"] = f
                 tilts = [float(np.degrees(np.arctan(np.tan(np.radians(t)) * f))) for t in tilts]
-    # build_mass checks its own output, and the engine checks every generator's result again
-    # (engine/validity.py): no third check here
+    # build_mass assembles the mesh closed and 2-manifold by construction (no boolean); the
+    # engine checks every generator's result once (engine/validity.py): no check here
     mesh, info = facade.build_mass(outline, base_outline, base_y, top_y, style, door=base_y <= 1e-9, runs=runs)
     params = {
         "kind": kind,
@@ -180,6 +180,7 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
         "wall": style.wall,
         "windows": int(info["windows"]),
         "door": bool(info["door"]),
+        "grammar_openings": info["grammar_openings"],
         "facades": len(runs),
         "tilts_deg": [_f(t) for t in tilts],
         "downward_strokes": len(downs),
@@ -189,6 +190,8 @@ def _generate(ctx: GenerateContext, kind: str) -> Generated:
     for k in ("openings_fallback", "ribbon_fallback", "window_spacing_stretched"):
         if k in info:
             params[k] = info[k] if isinstance(info[k], str) else _f(info[k])
+    if "windowless_facades" in info:
+        params["windowless_facades"] = int(info["windowless_facades"])
     params.update(extra)
     return Generated(params=params, mesh=mesh, footprint=np.asarray(base_outline, dtype=np.float64),
                      base_y=_f(base_y), top_y=_f(top_y), parent=parent)
