@@ -308,10 +308,15 @@ def _ground_line(cv2, closed: np.ndarray, regions: list[_Region], line_w: float,
     if not len(ys):
         return None
     low = ys.max()
-    y = float(ys[ys >= low - 2 * max(line_w, 1.0) - 2].mean())  # its two edges: the middle
+    near = ys >= low - 2 * max(line_w, 1.0) - 2
+    y = float(ys[near].mean())  # its two edges: the middle
     if y > h - max(3.0, 0.02 * h) or any(float(r.points[:, 1].max()) > y + max(line_w, 2.0) for r in regions):
         return None  # at the sheet's edge anyway, or something is drawn below it
-    return y
+    # a line, not the bottom side of a shape: what stands on it covers at most 80% of it
+    ends = seg[level][near]
+    length = float(ends[:, [0, 2]].max() - ends[:, [0, 2]].min())
+    standing = sum(float(np.ptp(r.points[:, 0])) for r in regions if float(r.points[:, 1].max()) >= y - 2 * line_w - 3)
+    return y if standing <= 0.8 * length else None
 
 
 def _descends(strokes: list[_Stroke], i: int, ancestor: int) -> bool:
