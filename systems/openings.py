@@ -143,9 +143,10 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
             others = [_metric(wall, face, o) for o in ops.items + made if wall.run_of[int(o.face) % wall.n] == run]
             why = og.problems(wall, face, xy, kind, dims, floors, others)
             if why is None:
+                mine = og.cutters(wall, face, xy, kind, dims)
                 plug, shave = og.plugs(p.mesh, wall, face, xy, dims)
                 adds += plug
-                cuts += shave + og.cutters(wall, face, xy, kind, dims)
+                cuts += shave + mine
         except og.OpeningError as err:
             why = str(err)
         if why is not None:
