@@ -252,10 +252,11 @@ def _outline_roof(kind, spec, top, base_y):
             mesh, info = skel.shed(top, base_y, pitch, d)
         else:
             mesh, info = skel.pyramid(top, base_y, pitch)
-    except skel.SkeletonError as e:
+    except Exception as e:  # SkeletonError says why; anything else is named: fall back, never crash
+        why = str(e) if isinstance(e, skel.SkeletonError) else f"{kind} roof over the outline failed ({type(e).__name__}: {e})"
         mesh, info = rb.inset_roof(top, base_y, pitch)
         return mesh, {"height": info["height"], "roof_shape": "inset",
-                      "fallback": f"{info['roof_fallback']}: {e}"}
+                      "fallback": f"{info['roof_fallback']}: {why}"}
     return mesh, {"height": info["height"], "roof_shape": info["roof_shape"],
                   "gable_walls": info.get("gable_walls", [])}
 

@@ -33,8 +33,9 @@ except Exception as _e:  # pragma: no cover - depends on the environment
 
 # Relative size of the deterministic perturbation of the outline handed to CGAL: exactly
 # co-circular input (a regular polygon) is a cascade of simultaneous events that CGAL resolves
-# exactly but slowly (~300 ms for a regular 64-gon, ~7 ms after this 1e-7 nudge). The base of the
-# roof is put back on the exact outline afterwards.
+# exactly but slowly (~300 ms for a regular 64-gon, ~10-20 ms after this 1e-7 nudge; larger
+# nudges are faster still but leave clusters of nodes too far apart to weld). The roof's base is
+# put back on the exact outline afterwards.
 JITTER = 1e-7
 GABLE_DEG = 90.0
 
