@@ -67,6 +67,21 @@ class DeleteStrokes(Command):
             pend.insert(pos, s)
 
 
+def consume_strokes(engine, strokes) -> None:
+    """Strokes made into something (a block, openings): no longer pending."""
+    for s in strokes:
+        esper.component_for_entity(s, Stroke).state = "consumed"
+        if s in engine.session.pending_strokes:
+            engine.session.pending_strokes.remove(s)
+
+
+def return_strokes(engine, strokes) -> None:
+    """What they made undone: the strokes are pending again, first, for the next Generate."""
+    for s in strokes:
+        esper.component_for_entity(s, Stroke).state = "done"
+    engine.session.pending_strokes[:0] = [s for s in strokes if s not in engine.session.pending_strokes]
+
+
 @dataclass
 class GenerateBlock(Command):
     """The block already exists (created by the generation system); do/undo show and hide it."""
@@ -83,18 +98,13 @@ class GenerateBlock(Command):
             engine.session.dirty_blocks.append(e)
         p = esper.component_for_entity(self.block, Primitive)
         p.alive, p.dirty = True, True
-        for s in self.strokes:
-            esper.component_for_entity(s, Stroke).state = "consumed"
-            if s in engine.session.pending_strokes:
-                engine.session.pending_strokes.remove(s)
+        consume_strokes(engine, self.strokes)
         engine.session.dirty_blocks.append(self.block)
 
     def undo(self, engine):
         p = esper.component_for_entity(self.block, Primitive)
         p.alive, p.dirty = False, True
-        for s in self.strokes:
-            esper.component_for_entity(s, Stroke).state = "done"
-        engine.session.pending_strokes[:0] = [s for s in self.strokes if s not in engine.session.pending_strokes]
+        return_strokes(engine, self.strokes)
         engine.session.dirty_blocks.append(self.block)
         engine.events.emit("block_deleted", self.block)
         for e in self.absorbed:
@@ -226,17 +236,11 @@ class CutOpenings(Command):
 
     def do(self, engine):
         self._apply(engine, "after")
-        for s in self.strokes:
-            st = esper.component_for_entity(s, Stroke)
-            st.state, st.rejected = "consumed", False
-            if s in engine.session.pending_strokes:
-                engine.session.pending_strokes.remove(s)
+        consume_strokes(engine, self.strokes)
 
     def undo(self, engine):
         self._apply(engine, "before")
-        for s in self.strokes:
-            esper.component_for_entity(s, Stroke).state = "done"
-        engine.session.pending_strokes[:0] = [s for s in self.strokes if s not in engine.session.pending_strokes]
+        return_strokes(engine, self.strokes)
 
 
 class CommandStack:

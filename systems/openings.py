@@ -207,6 +207,8 @@ def cut_loops(engine, req: OpeningRequest) -> None:
         if ch is not None:
             changes[e] = ch
             consumed += [sid for i, (sid, _f, _xy) in enumerate(loops) if i not in bad]
+            for sid in consumed:  # a loop refused before and cut now is not marked any more
+                esper.component_for_entity(sid, Stroke).rejected = False
             cut += len(made)
     if changes:
         engine.commands.push(CutOpenings(changes, tuple(consumed)))
