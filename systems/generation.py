@@ -21,6 +21,7 @@ from buildingsketch.components import Hierarchy, Openings, Primitive, Rejection,
 from buildingsketch.engine.commands import GenerateBlock, RestyleBlock
 from buildingsketch.engine.geometry import csg
 from buildingsketch.engine.geometry import polygon as pg
+from buildingsketch.engine.geometry.openings import OpeningError
 from buildingsketch.engine.placement import placed_footprint, placed_levels, placed_mesh
 from buildingsketch.engine.plugin_api import BlockInfo, GenerateContext, PluginError, Rejected
 from buildingsketch.engine.session import GenerateRequest
@@ -212,7 +213,7 @@ class GenerationSystem(System):
         try:  # openings are kept in facade coordinates: cut them again into the new walls
             after["mesh"] = openings.recut(self.engine, p, openings.openings_of(block).items, out.mesh, out.params,
                                            after["footprint"], after["base_y"], after["top_y"], appearance)
-        except openings.og.OpeningError as err:
+        except OpeningError as err:
             self._reject_restyle(entry, f"{p.block_type}: its openings cannot be cut again ({err})")
             return
         self.engine.commands.push(RestyleBlock(block, before, after))

@@ -61,6 +61,9 @@ def _to_local(p: Primitive, tr: Transform, pts: np.ndarray) -> np.ndarray:
 def facade_loops(engine, stroke_ids) -> tuple[list[tuple], list[int]]:
     """Split strokes into loops drawn on a mass's wall, (stroke, block, face, loop xy) each, and
     the rest. A loop near two walls goes to the one it lies closest to."""
+    closed = [sid for sid in stroke_ids if esper.component_for_entity(sid, Stroke).closed]
+    if not closed:  # only loops can be openings: no block needs looking at
+        return [], list(stroke_ids)
     masses = []
     for e in engine.session.blocks:
         p = esper.component_for_entity(e, Primitive)
