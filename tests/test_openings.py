@@ -405,3 +405,29 @@ def test_openings_on_a_curved_and_a_tilted_facade():
         assert eng.session.rejected == []
     finally:
         eng.close()
+
+
+def test_desktop_mouse_loop_on_a_facade_in_geometry_mode(building):
+    """As a desktop user: key g (draw on blocks), drag a loop over the front wall (the cursor
+    lands on the wall, in and out of the grammar's window recesses), Return: a window."""
+    from buildingsketch.engine.input.desktop import DesktopInput
+    from buildingsketch.engine.input.projection import Camera
+
+    eng, block, rng = building
+    cam = Camera.looking_at((0.1, 0.25, 0.6), (0.0, 0.1, 0.0), width=1000, height=700, fovy=50)
+    desk = DesktopInput(cam, engine=eng, height=0.0)
+    t = eng.session.frame.t + 1 / 90
+    eng.step(desk.frame(t, keys=["g"]))
+    pts = polyline(on_front(rect(-0.06, 0.125, -0.02, 0.145), rng), 80, 0.0, rng)
+    events = [{"type": "down", "x": cam.to_pixel(pts[0])[0], "y": cam.to_pixel(pts[0])[1], "button": "left"}]
+    events += [{"type": "move", "x": x, "y": y} for x, y in (cam.to_pixel(p) for p in pts[1:])]
+    events += [{"type": "up", "x": events[-1]["x"], "y": events[-1]["y"], "button": "left"}]
+    for ev in events:
+        t += 1 / 90
+        eng.step(desk.frame(t, [ev]))
+    for keys in ([], ["Return"], [], []):
+        t += 1 / 90
+        eng.step(desk.frame(t, keys=keys))
+    eng.finish()
+    assert [(o.kind, o.shape) for o in openings(eng, block)] == [("window", "rect")], eng.session.messages[-3:]
+    assert len(eng.blocks()) == 1
