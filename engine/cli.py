@@ -248,33 +248,18 @@ def cmd_facade(args) -> int:
         faces = len(engine.component(entity, Primitive).footprint)
         if not 0 <= args.face < faces:
             raise CLIError(f"{args.scene}: block {args.block} has faces 0..{faces - 1}, not {args.face}")
-        if args.floors:  # the sketch shows only these floors: its v is squeezed into them
-            n = int(engine.component(entity, Primitive).params.get("floors") or 1)
+        floors = None
+        if args.floors:  # the sketch shows only these floors
             lo, _, hi = args.floors.partition("-")
             try:
-                f0, f1 = int(lo), int(hi or lo)
+                floors = (int(lo), int(hi or lo))
             except ValueError:
                 raise CLIError(f"facade: --floors {args.floors!r} is not FIRST-LAST (e.g. 1-2)") from None
-            if not 1 <= f0 <= f1 <= n:
-                raise CLIError(f"facade: --floors {args.floors} is outside block {args.block}'s floors 1-{n}")
-            v0, v1 = (f0 - 1) / n, f1 / n
-            shapes = [dict(s, outline=[[u, round(v0 + v * (v1 - v0), 6)] for u, v in s["outline"]]) for s in shapes]
-        face, edges = args.face, [args.face]
-        try:  # round windows stay round on a wall of another aspect than the sketch
-            from buildingsketch.engine.geometry.openings import Wall
-
-            p = engine.component(entity, Primitive)
-            wall = Wall.of_block(p.params, p.footprint, p.base_y, p.top_y)
-        except Exception:  # no walls: cut_openings says why below
-            wall = None
-        if wall is not None:
-            if args.whole_facade:  # the run of edges through K, from its first (or from K round a loop)
-                run = wall.runs[int(wall.run_of[face])]
-                edges = list(run) if len(run) < wall.n else [(face + i) % wall.n for i in range(wall.n)]
-                face = edges[0]
-            lengths = [float(wall.len_mid[e]) for e in edges]
-            shapes = facade_image.round_circles(shapes, sum(lengths) / float(wall.slant[face]))
-            shapes = facade_image.spread_over(shapes, lengths)
+        try:
+            face, edges, shapes = facade_image.place_on_block(engine, entity, args.face, shapes, floors=floors,
+                                                              whole_facade=args.whole_facade)
+        except facade_image.FacadeImageError as e:
+            raise CLIError(f"facade: block {args.block}: {e}") from None
         before = engine.digest()
         refused = list(cut_openings(engine, entity, face, shapes, source="image"))
         engine.finish()
