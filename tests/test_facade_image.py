@@ -461,3 +461,31 @@ def test_whole_facade_wraps_the_sketch_round_a_drum(tmp_path, capsys, scene):
     us = np.concatenate([np.asarray(o.outline)[:, 0] for o in items if o.source == "image"])
     assert len([o for o in items if o.source == "image"]) >= 8
     assert us.min() < 0.15 * n and us.max() > 0.85 * n  # round the whole drum, as drawn across the sheet
+
+
+def test_the_python_function_does_what_the_command_does(scene):
+    """cut_image: detect, place, cut; one undoable command, so an undo gives the block back."""
+    from buildingsketch.components import Openings, Primitive
+    from buildingsketch.engine.io.scene import load_scene
+
+    path, block, *_ = scene
+    eng = load_scene(path)
+    try:
+        e = next(e for e, p in eng.blocks() if p.entry == block["entry"])
+        mesh_before, digest_before = eng.component(e, Primitive).mesh, eng.digest()
+        res = fi.cut_image(eng, e, 1, str(FACADES / "clean_shapes.png"))
+        assert res["refused"] == [] and res["face"] == 1 and res["edges"] == [1]
+        assert res["shapes"] == fi.detect_shapes(str(FACADES / "clean_shapes.png"))
+        items = eng.component(e, Openings).items
+        assert sorted(o.shape for o in items) == sorted(s["shape"] for s in res["shapes"])
+        assert eng.digest() != digest_before
+        with eng.active():
+            eng.commands.undo()
+        assert eng.component(e, Openings).items == [] and eng.component(e, Primitive).mesh is mesh_before
+        with pytest.raises(fi.FacadeImageError, match="no closed shapes"):
+            blank = np.full((200, 300), 255, np.uint8)
+            fi.cut_image(eng, e, 1, blank)
+        with pytest.raises(fi.FacadeImageError, match="outside the block's floors"):
+            fi.cut_image(eng, e, 1, str(FACADES / "clean_shapes.png"), floors=(2, 3))
+    finally:
+        eng.close()

@@ -588,3 +588,57 @@ def spread_over(shapes: list[dict], lengths) -> list[dict]:
         u = np.interp(uv[:, 0] * cum[-1], cum, idx)
         out.append(dict(s, outline=[[round(float(a), 6), float(b)] for a, b in zip(u, uv[:, 1])]))
     return out
+
+
+# -- onto a block ---------------------------------------------------------------------------------
+def on_floors(shapes: list[dict], first: int, last: int, floors: int) -> list[dict]:
+    """The shapes of a sketch that shows only floors `first`..`last` (from 1) of a wall of
+    `floors` equal floors: v squeezed into them."""
+    if not 1 <= first <= last <= floors:
+        raise FacadeImageError(f"floors {first}-{last} are outside the block's floors 1-{floors}")
+    v0, v1 = (first - 1) / floors, last / floors
+    return [dict(s, outline=[[u, round(v0 + v * (v1 - v0), 6)] for u, v in s["outline"]]) for s in shapes]
+
+
+def place_on_block(engine, block: int, face: int, shapes: list[dict], *, floors: tuple[int, int] | None = None,
+                   whole_facade: bool = False) -> tuple[int, list[int], list[dict]]:
+    """(the face to cut into, the footprint edges the sketch spans, the shapes as
+    `engine.actions.cut_openings` takes them) for a sketch of facade `face` of `block`: onto
+    `floors` (first, last) only if given, over the whole facade through edge `face` (the run of
+    edges meeting at under 25 degrees, e.g. round a drum) if `whole_facade`, round windows made
+    round on the wall. Blocks without walls get the shapes unchanged (cut_openings says why)."""
+    from buildingsketch.components import Primitive
+    from buildingsketch.engine.geometry.openings import OpeningError, Wall
+
+    p = engine.component(block, Primitive)
+    if floors is not None:
+        n = p.params.get("floors") if isinstance(p.params, dict) else None
+        shapes = on_floors(shapes, int(floors[0]), int(floors[1]), int(n) if isinstance(n, (int, float)) and n >= 1 else 1)
+    try:
+        wall = Wall.of_block(p.params, p.footprint, p.base_y, p.top_y)
+    except (OpeningError, KeyError, TypeError, ValueError):
+        return face, [face], shapes
+    if not 0 <= face < wall.n:
+        return face, [face], shapes
+    edges = [face]
+    if whole_facade:  # from the run's first edge; round a loop without corners, from `face`
+        run = wall.runs[int(wall.run_of[face])]
+        edges = list(run) if len(run) < wall.n else [(face + i) % wall.n for i in range(wall.n)]
+    lengths = [float(wall.len_mid[e]) for e in edges]
+    shapes = round_circles(shapes, sum(lengths) / float(wall.slant[edges[0]]))
+    return edges[0], edges, spread_over(shapes, lengths)
+
+
+def cut_image(engine, block: int, face: int, image, **placing) -> dict:
+    """The Python side of `buildingsketch facade`: the shapes drawn in `image` cut into facade
+    `face` of `block` (an engine entity) as one undoable command. `placing`: place_on_block's
+    floors / whole_facade. Returns {"shapes": as detected, "face", "edges", "refused": one-line
+    reasons}. Raises FacadeImageError for an unreadable image or one with no shapes."""
+    from buildingsketch.engine.actions import cut_openings
+
+    found = detect_shapes(image)
+    if not found:
+        raise FacadeImageError("no closed shapes found in the sketch (nothing to cut)")
+    f, edges, shapes = place_on_block(engine, block, face, found, **placing)
+    refused = list(cut_openings(engine, block, f, shapes, source="image"))
+    return {"shapes": found, "face": f, "edges": edges, "refused": refused}
