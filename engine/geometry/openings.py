@@ -585,7 +585,7 @@ def cut(mesh: Mesh, cuts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], adds=
     if not cuts and not adds:
         return mesh
     mats = [np.asarray(mesh.materials, dtype=np.int64)]
-    start = len(mesh.faces)
+    start = 0
 
     def solid(V, F):
         nonlocal start
@@ -598,7 +598,6 @@ def cut(mesh: Mesh, cuts: list[tuple[np.ndarray, np.ndarray, np.ndarray]], adds=
         return m
 
     try:
-        start = 0
         body = solid(mesh.vertices, mesh.faces)
         plus = []
         for V, F, m in adds:
