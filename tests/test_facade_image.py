@@ -262,6 +262,25 @@ def test_bad_files_are_one_line_errors(tmp_path):
     _one_line(e, "not a regular file")
 
 
+def _png_header(w, h):
+    """A PNG that declares w x h pixels and holds none (a decompression bomb's header)."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 0, 0, 0, 0)) + chunk(b"IEND", b"")
+
+
+def test_huge_images_are_refused_before_decoding(tmp_path):
+    for (w, h), needle in (((8000, 8000), "megapixel limit"), ((40000, 40000), "too large")):
+        p = tmp_path / f"big{w}.png"
+        p.write_bytes(_png_header(w, h))
+        with pytest.raises(fi.FacadeImageError) as e:
+            fi.detect_shapes(str(p))
+        _one_line(e, str(p), needle)
+
+
 def test_bad_arrays_are_one_line_errors():
     for bad, needle in ((np.zeros((0, 0), np.uint8), "empty"), (np.zeros((10, 10, 2), np.uint8), "shape"),
                         (np.full((50, 50), np.nan), "NaN"), (np.zeros((8, 8), np.uint8), "too small"),

@@ -34,6 +34,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,12 +117,14 @@ def _load_file(path: str) -> np.ndarray:
     except OSError as e:
         raise FacadeImageError(f"{path}: cannot read ({e.strerror})") from None
     has_alpha = False
-    try:  # the header only: size and transparency, before anything is decoded
-        from PIL import Image
+    from PIL import Image
 
-        with Image.open(io.BytesIO(data)) as im:
-            w, h = im.size
-            has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
+    try:  # the header only: size and transparency, before anything is decoded
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the limit below says it
+            with Image.open(io.BytesIO(data)) as im:
+                w, h = im.size
+                has_alpha = im.mode in ("RGBA", "LA", "PA") or "transparency" in im.info
     except Image.DecompressionBombError:
         raise FacadeImageError(f"{path}: image is too large to decode") from None
     except Exception:
