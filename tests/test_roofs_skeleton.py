@@ -248,3 +248,16 @@ def test_generator_falls_back_to_the_inset_roof_with_a_reason(monkeypatch):
     g = R.hip(GenerateContext(strokes=lam(c, 0.204, 0.16, 0.05), appearance={}, blocks=[blk]))
     assert_valid_generated(g)
     assert "boom" in g.params["fallback"]
+
+
+def test_an_unexpected_error_in_the_outline_roof_falls_back_too(monkeypatch):
+    blk = freeform_mass(L_SHAPE)
+    c = pg.pole(pg.ensure_ccw(np.asarray(blk.params["top_outline"])))
+
+    def bug(*a, **k):
+        raise ValueError("operands could not be broadcast")
+
+    monkeypatch.setattr(sk, "gable", bug)
+    g = R.gable(GenerateContext(strokes=lam(c, 0.204, 0.16, 0.05), appearance={}, blocks=[blk]))
+    assert_valid_generated(g)
+    assert g.params["roof_shape"] == "inset" and "ValueError: operands" in g.params["fallback"]
