@@ -1,9 +1,15 @@
 """Generation benchmarks (called by `buildingsketch bench`).
 
 `run(quick=False) -> list[dict]`, each {"name", "value", "unit", "target"}:
-- plain mass generation p50 (cuboid, window 'none': fitting + mesh), ms, target <= 5
-- typical mass p50 (cuboid 20 x 12 x 15 m real, default appearance), ms, informational
+- plain mass generation p50 (cuboid, window 'none': fitting + mesh, a plain extrusion), ms,
+  target <= 0.7
+- typical mass p50 (cuboid 20 x 12 x 15 m real, default appearance), ms, target <= 50
 - 10-floor cuboid with ~100 window openings p50, ms, target <= 30
+- the facade grammar on many facades: a 128-corner crenellated outline (2 m teeth, 10 floors,
+  window budget reached) and a 64-corner one, facade.build_mass p50, ms, target <= 50
+- triangles per millisecond of the detailed facades (raised frame and sill per window, a
+  cornice per floor line, plinth): typical, 10-floor, cylinder and crenellated, target >= 400
+- masses whose mesh is not a closed 2-manifold (engine/validity.py) among those above, target 0
 - roof p50 (gable fitted onto a cuboid), ms, target <= 5
 - footprint IoU median vs the intended shape on synthetic noisy strokes (cuboid, cylinder,
   freeform L-shapes, and each type separately), target >= 0.95
@@ -41,6 +47,16 @@ def _rect(cx, cz, L, W, yaw=0.3):
     return pg.ensure_ccw(np.array([c + a * L / 2 * u + b * W / 2 * v for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]))
 
 
+def _crenellated(teeth: int, r_out: float, r_in: float) -> np.ndarray:
+    """A crenellated outline: `teeth` alternating outer and inner arcs, 2 * teeth corners."""
+    pts = []
+    for i in range(teeth):
+        r = r_out if i % 2 == 0 else r_in
+        for a in (2 * np.pi * i / teeth, 2 * np.pi * (i + 0.5) / teeth):
+            pts.append((r * np.cos(a), r * np.sin(a)))
+    return pg.ensure_ccw(np.array(pts))
+
+
 def run(quick: bool = False) -> list[dict]:
     from buildingsketch.plugins.masses import generators as masses
     from buildingsketch.plugins.roofs import generators as roofs
@@ -50,19 +66,38 @@ def run(quick: bool = False) -> list[dict]:
     rng = np.random.default_rng(20261213)
     out: list[dict] = []
 
+    from buildingsketch.engine import validity
+    from buildingsketch.engine.geometry import facade
+
+    meshes = []  # (name, mesh, p50 ms): triangles per ms and validity rows below
+
     plain = GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12), 0.15, rng)], appearance={"window": "none"})
     out.append({"name": "generation.mass_plain_p50", "value": _p50(lambda: masses.cuboid(plain), n_time),
-                "unit": "ms", "target": "<= 5"})
+                "unit": "ms", "target": "<= 0.7"})
     typical = GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12), 0.15, rng)], appearance={})
-    out.append({"name": "generation.mass_typical_p50", "value": _p50(lambda: masses.cuboid(typical), n_time),
-                "unit": "ms", "target": "info (20x12x15 m, rect windows)"})
+    ms = _p50(lambda: masses.cuboid(typical), n_time)
+    meshes.append(("typical", masses.cuboid(typical).mesh, ms))
+    out.append({"name": "generation.mass_typical_p50", "value": ms, "unit": "ms",
+                "target": "<= 50 (20x12x15 m, rect windows)"})
 
     # 10 floors (30 m at 3 m), 9.5 x 6.5 m: 3 + 2 + 3 + 2 tiles per floor -> ~100 openings
     big = GenerateContext(strokes=[synth.noisy_loop(_rect(0.05, 0.0, 0.095, 0.065), 0.30, rng, jitter=0.0005)],
                           appearance={"floor_height": 3.0, "window": "rect", "wall": "brick"})
     g = masses.cuboid(big)
+    ms = _p50(lambda: masses.cuboid(big), n_time)
+    meshes.append(("10floors", g.mesh, ms))
     out.append({"name": f"generation.mass_10floors_{g.params['windows']}windows_p50",
-                "value": _p50(lambda: masses.cuboid(big), n_time), "unit": "ms", "target": "<= 30"})
+                "value": ms, "unit": "ms", "target": "<= 30"})
+
+    # many facades: crenellated outlines (teeth 2 m deep), 10 floors, default appearance
+    style = facade.Style.from_appearance({"floor_height": 3.0}, 100.0)
+    for corners in (128, 64):
+        top = _crenellated(corners // 2, 0.2 if corners == 128 else 0.12, 0.18 if corners == 128 else 0.10)
+        mesh, info = facade.build_mass(top, top, 0.0, 0.3, style)
+        ms = _p50(lambda: facade.build_mass(top, top, 0.0, 0.3, style), max(3, n_time // 3))
+        meshes.append((f"crenellated{corners}", mesh, ms))
+        out.append({"name": f"generation.facade_crenellated{corners}_{info['windows']}windows_p50", "value": ms,
+                    "unit": "ms", "target": "<= 50"})
 
     base = masses.cuboid(GenerateContext(strokes=[synth.noisy_loop(_rect(0, 0, 0.2, 0.12, 0.0), 0.15, rng)], appearance={}))
     blk = BlockInfo(1, "cuboid", "mass", base.footprint, base.base_y, base.top_y, base.params)
@@ -74,8 +109,16 @@ def run(quick: bool = False) -> list[dict]:
     t = np.arange(128) * (2 * np.pi / 128)
     ell = pg.ensure_ccw(np.stack([0.08 * np.cos(t), 0.05 * np.sin(t)], 1))
     cyl = GenerateContext(strokes=[synth.noisy_loop(ell, 0.15, rng)], appearance={})
-    out.append({"name": "generation.cylinder_typical_p50", "value": _p50(lambda: masses.cylinder(cyl), n_time),
-                "unit": "ms", "target": "info (16x10x15 m, rect windows)"})
+    ms = _p50(lambda: masses.cylinder(cyl), n_time)
+    meshes.append(("cylinder", masses.cylinder(cyl).mesh, ms))
+    out.append({"name": "generation.cylinder_typical_p50", "value": ms,
+                "unit": "ms", "target": "<= 50 (16x10x15 m, rect windows)"})
+    for name, mesh, ms in meshes:
+        out.append({"name": f"generation.tris_per_ms.{name}_{mesh.triangle_count}tris",
+                    "value": mesh.triangle_count / ms, "unit": "tri/ms", "target": ">= 400"})
+    out.append({"name": "generation.meshes_not_closed_manifold",
+                "value": float(sum(validity.mesh_problem(m) is not None for _, m, _ in meshes)), "unit": "count",
+                "target": "== 0"})
     from buildingsketch.plugins.stairs import generators as stairs_gen
 
     tt = np.linspace(0, 1, 240)

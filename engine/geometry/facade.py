@@ -103,21 +103,6 @@ def _run_vertices(edges, n):
     return np.array([edges[0]] + [(e + 1) % n for e in edges], dtype=np.int64)
 
 
-def tile_counts(base, top, runs, spacing, min_w) -> tuple[np.ndarray, np.ndarray]:
-    """Per run: how many tiles tile_frames gives it (per floor) and their width, without laying
-    them out (cheap: decides the budget before the per-run work)."""
-    nv = len(base)
-    counts, widths = [], []
-    for edges in runs:
-        vid = _run_vertices(edges, nv)
-        b, tp = base[vid], top[vid]
-        lens = [float(np.linalg.norm(np.diff(q, axis=0), axis=1).sum()) for q in (b, tp, 0.5 * (b + tp))]
-        n = _tiles(min(lens), spacing, min_w)
-        counts.append(n)
-        widths.append(lens[2] / n if n else 0.0)
-    return np.array(counts, dtype=np.int64), np.array(widths)
-
-
 def _over_budget(cost: np.ndarray, widths: np.ndarray, budget: int) -> set[int]:
     """Runs left without windows so that the others fit in `budget` openings: the runs with the
     widest tiles keep theirs (ties: the earlier run)."""
@@ -185,6 +170,7 @@ class Stamp:
     yhi: float
     zlo: float
     zhi: float
+    hole_area: float = 0.0
 
 
 def _quads(a, b, c, d):
@@ -263,8 +249,10 @@ def _stamp(kind: str, w: float, h: float, det: Details, depth: float, back) -> S
     nrm = np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
     flip = (nrm * W).sum(1) < 0
     F[flip] = F[flip][:, ::-1]
+    h2 = X[hole, :2]
+    area = 0.5 * float(np.dot(h2[:, 0], np.roll(h2[:, 1], -1)) - np.dot(np.roll(h2[:, 0], -1), h2[:, 1]))
     return Stamp(X, F, np.concatenate(mats), hole, hx, ylo, float(outer[:, 1].max()), -depth,
-                 max(fp, det.sill_p if sill else 0.0))
+                 max(fp, det.sill_p if sill else 0.0), area)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -346,11 +334,6 @@ def _face_frames(B, T, y0, y1):
     up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-300)
     n = np.cross(t, up)
     return t, up, n
-
-
-def _point_at(poly, s_cum, s):
-    e, a = _locate(s_cum, s)
-    return poly[e] + a * (poly[e + 1] - poly[e])
 
 
 def _locate(s_cum, s):
@@ -462,7 +445,9 @@ def _sections(style: Style, det: Details | None, y0, y1, floors, fh, ground, rib
 
 def _offsets(P, dists) -> dict:
     """Uniform mitred offsets of a CCW outline for several distances (one normal computation):
-    {d: outline or None when it folds or crosses itself}."""
+    {d: outline or None when it folds or crosses itself}. Only the largest offset on each side
+    is tested for self-crossing (shapely); a smaller one on the same side is taken as simple
+    when that one is (crossings grow with the distance), else tested itself."""
     n1 = pg.outward_normals(P)
     n0 = np.roll(n1, 1, axis=0)
     bis = n0 + n1
@@ -470,14 +455,17 @@ def _offsets(P, dists) -> dict:
     mit = bis / np.maximum((bis * n0).sum(1), 1e-9)[:, None]
     e0 = np.roll(P, -1, axis=0) - P
     de = np.roll(mit, -1, axis=0) - mit
-    out = {}
-    for d in dists:
-        if d == 0.0:
-            out[d] = P
-            continue
-        Q = P + d * mit
-        ok = np.isfinite(Q).all() and ((e0 * (e0 + d * de)).sum(1) > 0).all()
-        out[d] = Q if ok and pg.is_simple(Q) and pg.area_from_above(Q) > 0 else None
+    ds = sorted(set(float(d) for d in dists))
+    out = {0.0: P} if 0.0 in ds else {}
+    for side in ([d for d in ds if d < 0], [d for d in ds if d > 0][::-1]):
+        simple = None
+        for d in side:  # farthest first
+            Q = P + d * mit
+            ok = bool(np.isfinite(Q).all() and ((e0 * (e0 + d * de)).sum(1) > 0).all())
+            if ok and not simple:
+                simple = pg.is_simple(Q) and pg.area_from_above(Q) > 0
+                ok = simple
+            out[d] = Q if ok else None
     return out
 
 
@@ -552,35 +540,42 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
             slant0 = np.abs((D * te).sum(1)) / np.maximum(np.abs((D * ue).sum(1)), 1e-12) * hv
             slant1 = np.abs((D1 * te).sum(1)) / np.maximum(np.abs((D1 * ue).sum(1)), 1e-12) * hv
 
-        def layout(spacing):
-            """Per run: its tiles' columns (sigma, window width, room) and how many windows
-            fit (a tile too narrow for a framed window next to a corner gets none)."""
-            counts, widths = tile_counts(base, top, runs_idx, spacing, min_w)
-            per_run = []
-            for ri, edges in enumerate(runs_idx):
-                n = int(counts[ri])
-                if n == 0:
-                    per_run.append(None)
-                    continue
-                lt, lb = float(seg_t[edges].sum()), float(seg_b[edges].sum())
-                L = min(lt, lb)
-                tw = L / n
-                vid = _run_vertices(edges, nv)
-                sig = (np.arange(n) + 0.5) / n
-                # on a curved run each opening gets its own flat facet, a little wider than it
-                extra = flat_extra if len(edges) > 1 else 0.0
-                room = np.minimum(np.minimum(0.5 * tw - det.margin, sig * L - clear[vid[0]] - slant0[edges[0]]),
-                                  (1 - sig) * L - clear[vid[-1]] - slant1[edges[-1]]) - extra
-                w = np.minimum(min(0.45 * spacing, 0.6 * tw), 2 * (room - det.fw - det.sill_e))
-                per_run.append((vid, lt, tw, sig, room, w))
-            cost = np.array([0 if r is None else int((r[5] >= w_min).sum()) for r in per_run]) * (floors if punched else 1)
-            return per_run, cost, widths
+        R = len(runs_idx)
+        r_len = np.array([len(e) for e in runs_idx])
+        r_edges = np.concatenate([np.asarray(e, dtype=np.int64) for e in runs_idx])
+        r_at = np.concatenate([[0], np.cumsum(r_len)[:-1]])
+        seg_m = np.linalg.norm(np.roll(0.5 * (base + top), -1, axis=0) - 0.5 * (base + top), axis=1)
+        lt, lb, lm = (np.add.reduceat(q[r_edges], r_at) for q in (seg_t, seg_b, seg_m))
+        L_run = np.minimum(lt, lb)
+        first_e = r_edges[r_at]
+        last_e = r_edges[r_at + r_len - 1]
+        c0 = clear[first_e] + slant0[first_e]  # a run starts at its first edge's vertex
+        c1 = clear[(last_e + 1) % nv] + slant1[last_e]
+        # on a curved run each opening gets its own flat facet, a little wider than it
+        extra = np.where(r_len > 1, flat_extra, 0.0)
 
-        per_run, cost, widths = layout(spacing)
+        def layout(spacing):
+            """Every tile's column (its run, sigma, window width, room) and per run how many
+            windows fit (a tile too narrow for a framed window next to a corner gets none)."""
+            short = np.minimum(L_run, lm)
+            n = np.floor(short / spacing).astype(np.int64)
+            n[(n == 0) & (short >= 1.6 * min_w)] = 1
+            widths = np.where(n > 0, lm / np.maximum(n, 1), 0.0)
+            r = np.repeat(np.arange(R), n)
+            i = np.arange(len(r)) - np.repeat(np.cumsum(n) - n, n)
+            sig = (i + 0.5) / n[r]
+            tw = L_run[r] / n[r]
+            room = np.minimum(np.minimum(0.5 * tw - det.margin, sig * L_run[r] - c0[r]),
+                              (1 - sig) * L_run[r] - c1[r]) - extra[r]
+            w = np.minimum(np.minimum(0.45 * spacing, 0.6 * tw), 2 * (room - det.fw - det.sill_e))
+            cost = np.bincount(r, weights=(w >= w_min), minlength=R).astype(np.int64) * (floors if punched else 1)
+            return (r, sig, tw, room, w), cost, widths
+
+        tiles, cost, widths = layout(spacing)
         if cost.sum() > MAX_OPENINGS:
             spacing *= cost.sum() / MAX_OPENINGS
             info["window_spacing_stretched"] = float(spacing * style.scale)
-            per_run, cost, widths = layout(spacing)
+            tiles, cost, widths = layout(spacing)
         skip = set()
         if cost.sum() > MAX_OPENINGS:
             # many short facades (a crenellated outline) each keep a window per floor whatever
@@ -588,16 +583,22 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
             # theirs and the rest stay plain
             skip = _over_budget(cost, widths, MAX_OPENINGS)
             info["windowless_facades"] = len(skip)
-        for ri, r in enumerate(per_run):
-            if r is None:
-                continue
-            vid, lt, tw, sig, room, w = r
-            edges = runs_idx[ri]
-            s_cum = np.concatenate([[0.0], np.cumsum(seg_t[edges])])
-            e_loc = np.clip(np.searchsorted(s_cum, sig * lt, side="right") - 1, 0, len(edges) - 1)
-            for i in range(len(sig)):
-                cols.append({"vid": vid, "s_cum": s_cum, "sig": float(sig[i]), "w": float(w[i]) if ri not in skip else 0.0,
-                             "room": float(room[i]), "tw": tw, "dw": 0.0, "edge": int(edges[e_loc[i]])})
+        r_of, sig, tw, room, w = tiles
+        if skip:
+            w = np.where(np.isin(r_of, list(skip)), 0.0, w)
+        edge = first_e[r_of].copy()
+        vids: dict = {}
+        for q in range(len(r_of)):
+            ri = int(r_of[q])
+            if ri not in vids:
+                edges = runs_idx[ri]
+                vids[ri] = (_run_vertices(edges, nv), np.concatenate([[0.0], np.cumsum(seg_t[edges])]))
+            vid, s_cum = vids[ri]
+            if len(vid) > 2:
+                e_loc = int(np.clip(np.searchsorted(s_cum, sig[q] * lt[ri], side="right") - 1, 0, len(vid) - 2))
+                edge[q] = runs_idx[ri][e_loc]
+            cols.append({"vid": vid, "s_cum": s_cum, "sig": float(sig[q]), "w": float(w[q]), "room": float(room[q]),
+                         "tw": float(tw[q]), "dw": 0.0, "edge": int(edge[q])})
     # the door: on a wide enough ground-floor tile, the one facing +z the most
     if want_door and cols:
         best, best_nz = None, -np.inf
@@ -617,30 +618,37 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     # --- flatten curved facades under their openings ----------------------------------------
     T, B = top, base
     cuts = []
+    runs_cols: dict = {}
     for ci, c in enumerate(cols):
-        vid = c["vid"]
-        if len(vid) == 2:
-            c["face"], c["fsig"] = int(vid[0]), c["sig"]
-            continue
-        s_cum = c["s_cum"]
-        s = c["sig"] * s_cum[-1]
-        hx = max(c["w"] / 2 + det.fw + det.sill_e if (punched or no_rib0) else 0.0, c["dw"] / 2 + det.fw)
-        need = hx + flat_extra
-        half = need
-        for _ in range(6):  # the chord is shorter than the arc: widen the span until it fits
-            ends = [_point_at(top[vid], s_cum, q) for q in (s - half, s + half)]
-            chord = 0.5 * float(np.linalg.norm(ends[1] - ends[0]))
-            if chord >= need:
+        if len(c["vid"]) == 2:
+            c["face"], c["fsig"] = int(c["vid"][0]), c["sig"]
+        else:
+            runs_cols.setdefault(id(c["vid"]), []).append(ci)
+    for cis in runs_cols.values():
+        vid, s_cum = cols[cis[0]]["vid"], cols[cis[0]]["s_cum"]
+        P = top[vid]
+        L = float(s_cum[-1])
+        sc = np.array([cols[ci]["sig"] * L for ci in cis])
+        need = np.array([max(cols[ci]["w"] / 2 + det.fw + det.sill_e if (punched or no_rib0) else 0.0,
+                             cols[ci]["dw"] / 2 + det.fw) for ci in cis]) + flat_extra
+        half = need.copy()
+        for _ in range(6):  # a chord is shorter than its arc: widen each span until it fits
+            a = np.column_stack([np.interp(sc - half, s_cum, P[:, 0]), np.interp(sc - half, s_cum, P[:, 1])])
+            b = np.column_stack([np.interp(sc + half, s_cum, P[:, 0]), np.interp(sc + half, s_cum, P[:, 1])])
+            chord = 0.5 * np.linalg.norm(b - a, axis=1)
+            short = chord < need
+            if not short.any():
                 break
-            half *= 1.0001 * need / max(chord, 1e-300)
-        if chord < need or s - half < 0.0 or s + half > s_cum[-1]:
-            c["drop"] = True
-            continue
-        if cuts and cuts[-1][0] is vid and cuts[-1][3] > s - half:  # meets its neighbour's facet
-            c["drop"] = True
-            continue
-        cuts.append((vid, s_cum, s - half, s + half, ci))
-        c["fsig"] = 0.5
+            half[short] *= 1.0001 * need[short] / np.maximum(chord[short], 1e-300)
+        ok = (chord >= need) & (sc - half >= 0.0) & (sc + half <= L)
+        last_end = -np.inf
+        for q, ci in enumerate(cis):
+            if not ok[q] or sc[q] - half[q] < last_end:  # no room, or it meets its neighbour's facet
+                cols[ci]["drop"] = True
+                continue
+            last_end = sc[q] + half[q]
+            cuts.append((vid, s_cum, sc[q] - half[q], sc[q] + half[q], ci))
+            cols[ci]["fsig"] = 0.5
     if cuts:
         res = _flatten(top, base, cuts, tilted)
         if res is None:  # a tilted curved facade whose base cannot follow: no openings there
@@ -806,30 +814,58 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     a, b = lo_r[si_k], hi_r[si_k]
     buf.faces(_quads(a + m_k, a + jj[m_k], b + jj[m_k], b + m_k), np.tile(mat_s[si_k], 2))
     if len(inst_key):
-        V = np.vstack(buf.V)
-        order = np.lexsort((inst_v0, inst_face, inst_sec))
-        gkey = inst_sec[order] * k + inst_face[order]
-        bounds = np.nonzero(np.diff(gkey))[0] + 1
-        tri_cache: dict = {}
-        for grp in np.split(order, bounds):
-            si, m = int(inst_sec[grp[0]]), int(inst_face[grp[0]])
-            lo, hi, m1 = int(lo_r[si]), int(hi_r[si]), (m + 1) % k
-            loops = [np.array([lo + m, lo + m1, hi + m1, hi + m])]
-            loops += [inst_v0[q] + stamps[inst_key[q]].hole[::-1] for q in grp]
-            allids = np.concatenate(loops)
-            rel = V[allids] - V[lo + m]
-            loc = np.column_stack([rel @ t_f[m], rel @ u_f[m]])
-            ck = (tuple(len(x) for x in loops), np.round(loc, 10).tobytes())
-            tri = tri_cache.get(ck)
-            if tri is None:
-                cut = np.cumsum([len(x) for x in loops])[:-1]
-                tri = np.asarray(csg.m3.triangulate(np.split(loc, cut)), dtype=np.int64).reshape(-1, 3)
-                tri_cache[ck] = tri
-            buf.faces(allids[tri], mat_s[si])
+        _holed_walls(buf, stamps, inst_key, inst_face, inst_sec, inst_v0, lo_r, hi_r, k, t_f, u_f, mat_s)
     info["grammar_openings"] = _openings_list(counted, kind, nv, floors if ribbon else 0, no_rib0)
     if ribbon:  # one continuous strip per floor (on the ground floor a door replaces it)
         info["windows"] += floors - (1 if no_rib0 else 0)
     return buf.mesh(), info
+
+
+def _holed_walls(buf, stamps, inst_key, inst_face, inst_sec, inst_v0, lo_r, hi_r, k, t_f, u_f, mat_s):
+    """The wall strips (one facade, one section) that hold openings, each triangulated against
+    its openings' borders. Strips with the same openings (every floor of a facade, facades
+    alike) share one triangulation when it still fits them: every triangle counter-clockwise
+    and all of them exactly the strip's area, i.e. a valid triangulation of that strip. All the
+    strips of one kind are placed, checked and written at once."""
+    V = np.vstack(buf.V)
+    kid = {key: i for i, key in enumerate(dict.fromkeys(inst_key))}
+    keys = list(kid)
+    inst_k = np.array([kid[key] for key in inst_key], dtype=np.int64)
+    order = np.lexsort((inst_v0, inst_face, inst_sec))
+    gkey = inst_sec[order] * k + inst_face[order]
+    starts = np.concatenate([[0], np.nonzero(np.diff(gkey))[0] + 1])
+    sizes = np.diff(np.concatenate([starts, [len(order)]]))
+    # a strip's signature: the stamps of its openings in order along it
+    sig_of: dict = {}
+    for g, (a, n) in enumerate(zip(starts, sizes)):
+        sig_of.setdefault(tuple(inst_k[order[a:a + n]].tolist()), []).append(g)
+    for sig, gs in sig_of.items():
+        gs = np.array(gs)
+        first = order[starts[gs]]  # (G,) first instance of each strip
+        si, m = inst_sec[first], inst_face[first]
+        m1 = (m + 1) % k
+        lo, hi = lo_r[si], hi_r[si]
+        cols = [np.stack([lo + m, lo + m1, hi + m1, hi + m], 1)]
+        for q, key_i in enumerate(sig):
+            inst = order[starts[gs] + q]
+            cols.append(inst_v0[inst][:, None] + stamps[keys[key_i]].hole[::-1][None, :])
+        ids = np.concatenate(cols, axis=1)  # (G, n)
+        rel = V[ids] - V[ids[:, :1]]
+        loc = np.stack([np.einsum("gnc,gc->gn", rel, t_f[m]), np.einsum("gnc,gc->gn", rel, u_f[m])], axis=2)
+        x, y = loc[:, :4, 0], loc[:, :4, 1]
+        quad = 0.5 * ((x * y[:, [1, 2, 3, 0]]).sum(1) - (x[:, [1, 2, 3, 0]] * y).sum(1))
+        want = quad - sum(stamps[keys[key_i]].hole_area for key_i in sig)
+        lens = [c.shape[1] for c in cols]
+        tri = np.asarray(csg.m3.triangulate(np.split(loc[0], np.cumsum(lens)[:-1])), dtype=np.int64).reshape(-1, 3)
+        p0, p1, p2 = loc[:, tri[:, 0]], loc[:, tri[:, 1]], loc[:, tri[:, 2]]
+        ar = (p1[..., 0] - p0[..., 0]) * (p2[..., 1] - p0[..., 1]) - (p1[..., 1] - p0[..., 1]) * (p2[..., 0] - p0[..., 0])
+        fits = (ar > 0).all(axis=1) & (np.abs(0.5 * ar.sum(axis=1) - want) <= 1e-9 * np.abs(quad))
+        fits[0] = True  # its own triangulation
+        g_ok = np.nonzero(fits)[0]
+        buf.faces(ids[g_ok][:, tri].reshape(-1, 3), np.repeat(mat_s[si[g_ok]], len(tri)))
+        for g in np.nonzero(~fits)[0]:
+            t = np.asarray(csg.m3.triangulate(np.split(loc[g], np.cumsum(lens)[:-1])), dtype=np.int64).reshape(-1, 3)
+            buf.faces(ids[g][t], mat_s[si[g]])
 
 
 def _openings_list(counted: dict, kind: str, nv: int, ribbon_floors: int, no_rib0: bool) -> list[dict]:

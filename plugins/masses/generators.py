@@ -91,6 +91,7 @@ def _fit(kind: str, ctx: GenerateContext, loop3: np.ndarray):
                          "length": _f(2 * fr["half_u"]), "width": _f(2 * fr["half_v"])}
         if min(fr["half_u"], fr["half_v"]) * 2 < MIN_SIZE:
             raise FitError("top outline is too thin for a cuboid")
+        runs = [[0], [1], [2], [3]]  # four right-angled corners: four facades
     elif kind == "cylinder":
         e = fitting.fit_ellipse(loop)
         if e["b"] * 2 < MIN_SIZE:
@@ -110,7 +111,8 @@ def _fit(kind: str, ctx: GenerateContext, loop3: np.ndarray):
         extra["segments"] = desc
         extra["segmenter"] = source
     outline = pg.ensure_ccw(outline)
-    if not pg.is_simple(outline):
+    # a fitted rectangle or ellipse polygon is simple by construction; freeform outlines are not
+    if kind == "freeform" and not pg.is_simple(outline):
         raise FitError("top outline crosses itself")
     if abs(pg.area_from_above(outline)) < MIN_SIZE ** 2:
         raise FitError("top outline encloses almost no area")
