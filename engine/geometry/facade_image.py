@@ -149,6 +149,8 @@ def _load_file(path: str) -> np.ndarray:
         raise FacadeImageError(f"{path}: not an image OpenCV can read (corrupt, truncated or an unknown format)")
     if a.ndim != 3 or a.shape[2] != 3:
         raise FacadeImageError(f"{path}: unexpected image layout {a.shape}")
+    if a.shape[0] * a.shape[1] > MAX_PIXELS:  # a format PIL could not size beforehand
+        raise FacadeImageError(f"{path}: {a.shape[1]}x{a.shape[0]} pixels is over the {MAX_PIXELS // 1_000_000} megapixel limit")
     return a
 
 
