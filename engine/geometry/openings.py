@@ -473,9 +473,16 @@ def cutters(wall: Wall, face: int, xy: np.ndarray, kind: str, dims: Dims) -> lis
     refine = float(wall.len_mid[face]) * 0.5 if spans_walls else None
     pane = GLASS if kind == "window" else FRAME
     zf = -(dims.depth - dims.frame_depth)
-    out = []
     # reveals frame-coloured as the facade grammar's windows; the ring in the recess is the frame
-    for outline, z0, back, side in ((outer, zf, FRAME, FRAME), (inner, -dims.depth, pane, FRAME)):
+    parts = [(outer, zf, FRAME, FRAME), (inner, -dims.depth, pane, FRAME)]
+    if kind == "door":  # a glazed panel in the upper part of the leaf, set a little behind it
+        h = float(o[:, 1].max())
+        glazed = _largest(inner_poly.buffer(-dims.frame, join_style="mitre").intersection(
+            shapely.box(-1e9, 0.55 * h, 1e9, 1e9)))
+        if glazed is not None and glazed.area > 0.05 * inner_poly.area:
+            parts.append((_ring(glazed), -(dims.depth + 0.5 * dims.frame_depth), GLASS, FRAME))
+    out = []
+    for outline, z0, back, side in parts:
         V, F, mats = _prism(outline, z0, dims.out, back, side, refine)
         uvv = wall.from_metric(face, V[:, :2])
         P = wall.point(face, uvv[:, 0], uvv[:, 1]) + V[:, 2:3] * wall.normal(face, uvv[:, 0])
