@@ -399,7 +399,7 @@ def test_the_command_cuts_the_sketch_into_the_facade(tmp_path, capsys, scene):
     assert sorted((o["kind"], o["shape"], o["face"]) for o in cut) == sorted([("window", "rect", 1)] * 8 + [("door", "rect", 1)])
     # the openings sit where they were drawn, in the facade's own coordinates
     items, _ = _openings(str(out / "scene.bsscene"), block["entry"])
-    truth = [dict(t, center=t["center"]) for t in _truth("clean_two_floors")]
+    truth = _truth("clean_two_floors")
     found = [{"shape": o.shape, "kind": o.kind, "outline": o.outline} for o in items if o.source == "image"]
     _match(found, truth, 0.02)
     # the input scene is untouched: it still has no openings
