@@ -21,7 +21,7 @@ from shapely.geometry import Polygon
 from buildingsketch.components import Opening, Openings, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.commands import CutOpenings
 from buildingsketch.engine.geometry import openings as og
-from buildingsketch.engine.placement import pivot, placed_footprint, placed_levels, rotate_xz
+from buildingsketch.engine.placement import PlacedCache, pivot, placed_levels, rotate_xz
 from buildingsketch.engine.session import GenerateRequest
 
 
@@ -58,42 +58,43 @@ def _to_local(p: Primitive, tr: Transform, pts: np.ndarray) -> np.ndarray:
     return np.column_stack([xz[:, 0], w[:, 1], xz[:, 1]]) + pv
 
 
-def facade_loops(engine, stroke_ids) -> tuple[list[tuple], list[int]]:
-    """Split strokes into loops drawn on a mass's wall, (stroke, block, face, loop xy) each, and
-    the rest. A loop near two walls goes to the one it lies closest to."""
-    closed = [sid for sid in stroke_ids if esper.component_for_entity(sid, Stroke).closed]
-    if not closed:  # only loops can be openings: no block needs looking at
-        return [], list(stroke_ids)
-    masses = []
+def wall_under(engine, pts, placed: PlacedCache | None = None) -> tuple[int, dict] | None:
+    """The mass whose wall the points (N, 3, world) lie on, with og.loop_on_wall's answer, or
+    None. Points near two walls go to the one they lie closest to."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+    if len(pts) < 4:
+        return None
+    placed = placed if placed is not None else PlacedCache()
+    lo, hi = pts.min(axis=0) - og.ON_WALL_MAX, pts.max(axis=0) + og.ON_WALL_MAX
+    best = None
     for e in engine.session.blocks:
         p = esper.component_for_entity(e, Primitive)
-        if p.alive and has_walls(engine, p):
-            tr = esper.component_for_entity(e, Transform)
-            fp = placed_footprint(p, tr)
-            b, t = placed_levels(p, tr)
-            box = np.array([fp[:, 0].min(), b, fp[:, 1].min(), fp[:, 0].max(), t, fp[:, 1].max()])
-            masses.append((e, p, tr, box))
+        if not p.alive or not has_walls(engine, p):
+            continue
+        tr = esper.component_for_entity(e, Transform)
+        box = placed.get(e, p, tr).box
+        if (lo > box[3:]).any() or (hi < box[:3]).any():
+            continue
+        try:
+            hit = og.loop_on_wall(wall_of(p), _to_local(p, tr, pts))
+        except og.OpeningError:
+            continue
+        if hit is not None and (best is None or hit["spread"] < best[1]["spread"]):
+            best = (e, hit)
+    return best
+
+
+def facade_loops(engine, stroke_ids, placed: PlacedCache | None = None) -> tuple[list[tuple], list[int]]:
+    """Split strokes into loops drawn on a mass's wall, (stroke, block, face, loop xy) each, and
+    the rest."""
     found, rest = [], []
     for sid in stroke_ids:
         st = esper.component_for_entity(sid, Stroke)
-        best = None
-        if st.closed and masses and len(st.points) >= 4:
-            pts = st.points.astype(np.float64)
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            for e, p, tr, box in masses:
-                m = og.ON_WALL_MAX
-                if (lo > box[3:] + m).any() or (hi < box[:3] - m).any():
-                    continue
-                try:
-                    hit = og.loop_on_wall(wall_of(p), _to_local(p, tr, pts))
-                except og.OpeningError:
-                    continue
-                if hit is not None and (best is None or hit["spread"] < best[1]["spread"]):
-                    best = (e, hit)
-        if best is None:
+        hit = wall_under(engine, st.points, placed) if st.closed else None  # only loops are openings
+        if hit is None:
             rest.append(sid)
         else:
-            found.append((sid, best[0], best[1]["face"], best[1]["xy"]))
+            found.append((sid, hit[0], hit[1]["face"], hit[1]["xy"]))
     return found, rest
 
 

@@ -15,7 +15,8 @@ rejected strokes are set aside (still visible, marked; a scribble deletes them) 
 mixed into every later Generate.
 
 Closed loops drawn on an existing mass's wall are not recognized at all: they become one
-OpeningRequest (systems/openings.py) that the generation system cuts into that wall.
+OpeningRequest (systems/openings.py) that the generation system cuts into that wall. While a
+stroke is drawn on a wall, the live prediction says so (label "opening").
 """
 from __future__ import annotations
 
@@ -25,9 +26,11 @@ import esper
 import numpy as np
 
 from buildingsketch.components import Appearance, Stroke
+from buildingsketch.engine.placement import PlacedCache
+from buildingsketch.engine.recognition.runtime import Prediction
 from buildingsketch.engine.session import GenerateRequest
 from buildingsketch.systems import System
-from buildingsketch.systems.openings import OpeningRequest, facade_loops
+from buildingsketch.systems.openings import OpeningRequest, facade_loops, wall_under
 
 
 class RecognitionSystem(System):
@@ -36,6 +39,7 @@ class RecognitionSystem(System):
     def __init__(self, engine):
         super().__init__(engine)
         self._since_live = 0
+        self._placed = PlacedCache()  # blocks' placed boxes, for finding the wall a loop is on
 
     def _predict(self, strokes: list[np.ndarray]):
         return self.engine.recognizer.predict(strokes)
@@ -53,14 +57,19 @@ class RecognitionSystem(System):
             return
         self._since_live = 0
         strokes = [esper.component_for_entity(e, Stroke).raw for e in s.pending_strokes]
-        open_pts = np.array([x[2] for x in esper.component_for_entity(s.active_stroke, Stroke).samples], dtype=np.float32)
+        samples = esper.component_for_entity(s.active_stroke, Stroke).samples
+        open_pts = np.array([x[2] for x in samples], dtype=np.float32)
         if len(open_pts) < 5:
             return
-        try:
-            pred = self._predict(strokes + [open_pts])
-        except Exception as e:  # never break the frame loop for a live preview
-            s.say(f"live recognition unavailable: {type(e).__name__}: {e}")
-            return
+        on_wall = wall_under(self.engine, np.array([x[1] for x in samples]), self._placed)
+        if on_wall is not None:  # drawing on a facade: Generate will cut an opening there
+            pred = Prediction("opening", 1.0, {}, f"an opening in block {on_wall[0]}'s facade {on_wall[1]['face']}")
+        else:
+            try:
+                pred = self._predict(strokes + [open_pts])
+            except Exception as e:  # never break the frame loop for a live preview
+                s.say(f"live recognition unavailable: {type(e).__name__}: {e}")
+                return
         s.live_prediction = pred
         self.engine.events.emit("recognized", pred)
 
@@ -73,7 +82,7 @@ class RecognitionSystem(System):
         ids = tuple(s.pending_strokes)
         # loops drawn on a facade are openings, not blocks (docs/openings.md): the generation
         # system cuts them; whatever else was drawn is recognized as before
-        loops, rest = facade_loops(self.engine, ids)
+        loops, rest = facade_loops(self.engine, ids, self._placed)
         if loops:
             s.generate_requests.append(OpeningRequest(
                 entry=s.entry_counter, stroke_ids=tuple(lp[0] for lp in loops), label=None, confidence=1.0,

@@ -431,3 +431,20 @@ def test_desktop_mouse_loop_on_a_facade_in_geometry_mode(building):
     eng.finish()
     assert [(o.kind, o.shape) for o in openings(eng, block)] == [("window", "rect")], eng.session.messages[-3:]
     assert len(eng.blocks()) == 1
+
+
+def test_while_drawing_on_a_facade_the_live_prediction_says_opening(building):
+    from buildingsketch.engine.input.synth import SessionScript
+
+    eng, block, rng = building
+    seen = []
+    eng.events.subscribe("recognized", lambda p: seen.append(p.label))
+    sc = SessionScript()
+    sc.draw(polyline(on_front(rect(-0.05, 0.125, -0.01, 0.14), rng), 150, 0.0002, rng))
+    t0 = eng.session.frame.t
+    for f in sc.frames:
+        f.t += t0
+        eng.step(f)
+    # from once the pen has moved more than a few millimetres on the wall
+    assert len(seen) > 3 and seen[-1] == "opening" and seen.count("opening") >= len(seen) - 1, seen
+    assert f"block {block}'s facade" in eng.session.live_prediction.reason
