@@ -107,10 +107,11 @@ class HierarchySystem(System):
             beside = [c for c in beside if e not in self._ancestors(c)]
             if resting:
                 parent, support = resting[0], "block"
-            elif h.attached_to in beside:
-                parent, support = h.attached_to, "attached"
-            if parent is not None and h.attached_to in resting:
-                parent = h.attached_to  # what its generator fitted it to, when it still rests there
+            # what its generator attached it to (a roof's mass, the mass whose facade stairs
+            # climb) is its parent while they still touch, even when it stands on something
+            # else (stairs on a lower roof belong to the upper block's building)
+            if h.attached_to in resting or h.attached_to in beside or self._still_attached(e, h.attached_to, tol):
+                parent, support = h.attached_to, support if resting else "attached"
         h.parent = parent
         h.support = support if g is not None else h.support
         h.floating = g is not None and support == "none"
@@ -126,6 +127,17 @@ class HierarchySystem(System):
             if e not in ph.children:
                 ph.children.append(e)
                 ph.children.sort()
+
+    def _still_attached(self, e: int, other: int | None, tol: float) -> bool:
+        """Beside its attachment within facade_distance rather than contact: a generator may
+        stand a block a little off the facade it is attached to (stairs clear a lower facade
+        that sticks out a few millimetres), and that must not cut it loose."""
+        g, o = self._geo.get(e), self._geo.get(other) if other is not None else None
+        if g is None or o is None or e in self._ancestors(other):
+            return False
+        gap = max(tol, float(self.engine.config.snap("facade_distance")))
+        return (float(sn.distances(g.footprint, [o.polygon])[0]) <= gap
+                and g.base < o.top + tol and o.base < g.top + tol)
 
     def _renew_trees(self, e: int, seen: set[int]) -> None:
         if e in seen:

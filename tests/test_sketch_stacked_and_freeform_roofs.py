@@ -65,6 +65,13 @@ def test_stairs_drawn_beside_the_upper_block_of_a_stack(tmp_path):
             assert pg.overlap_area(p.footprint, upp.footprint) < 1e-9
         assert pg.overlap_area(fp.footprint, lp.footprint) < 1e-9
         assert not any(eng.component(e, Hierarchy).floating for e, _ in eng.blocks())
+        # both stairs belong to the block whose facade they climb (so moving it takes them),
+        # the flush ones though they stand a little off it, the set-back ones though they
+        # stand on the lower roof; and all of it is one building
+        h = {e: eng.component(e, Hierarchy) for e, _ in eng.blocks()}
+        assert h[front].parent == up and h[side].parent == up and h[up].parent == low
+        assert h[front].support == "attached" and h[side].support == "block"
+        assert {x.tree for x in h.values()} == {low}
     finally:
         eng.close()
 
