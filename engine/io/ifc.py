@@ -148,15 +148,19 @@ def _outline_at(base: np.ndarray, top: np.ndarray, y0: float, y1: float, y: floa
 
 
 def _depths(points: np.ndarray, base, top, y0: float, y1: float) -> np.ndarray:
-    """Horizontal distance of each point (x, y, z) to the mass's facade at its height."""
+    """Horizontal distance of each point (x, y, z) behind the mass's facade at its height
+    (negative: in front of it, outside the outline)."""
     import shapely
 
     out = np.zeros(len(points))
-    ys = np.round(points[:, 1], 9)
+    vertical = np.allclose(base, top, atol=1e-12)
+    ys = np.zeros(len(points)) if vertical else np.round(points[:, 1], 9)
     for y in np.unique(ys):
         m = ys == y
-        ring = shapely.LinearRing(_outline_at(base, top, y0, y1, float(y)))
-        out[m] = shapely.distance(ring, shapely.points(points[m][:, [0, 2]]))
+        poly = shapely.Polygon(_outline_at(base, top, y0, y1, float(y)))
+        xz = points[m][:, [0, 2]]
+        d = shapely.distance(poly.exterior, shapely.points(xz))
+        out[m] = np.where(shapely.contains_xy(poly, xz[:, 0], xz[:, 1]), d, -d)
     return out
 
 
@@ -225,19 +229,26 @@ def mass_parts(mesh: Mesh, params: dict, scale: float) -> list[Part]:
         for comp in _components(mesh.faces, np.nonzero(mesh.materials == GLASS)[0]):
             Vc, Fc = _submesh(mesh, comp)
             found.append(("window", Vc, Fc))
-    for comp in _components(mesh.faces, np.nonzero(mesh.materials == FRAME)[0]):
-        if V[mesh.faces[comp]][:, :, 1].min() > y0 + 0.05 * fh or not on_ground:
-            continue
-        horiz = comp[np.abs(fn[comp, 1]) < 0.3]
-        if not len(horiz):
-            continue
-        m = fn[horiz].sum(axis=0)
-        m[1] = 0.0
-        if np.linalg.norm(m) < 1e-12:
-            continue
-        back = horiz[fn[horiz] @ (m / np.linalg.norm(m)) > 0.9]
-        Vc, Fc = _submesh(mesh, back)
-        found.append(("door", Vc, Fc))
+    # a door leaf: upright frame-coloured faces wholly behind the facade (frames, sills,
+    # cornices and the plinth stand out in front of it; reveals reach it)
+    upright = np.nonzero((mesh.materials == FRAME) & (np.abs(fn[:, 1]) < 0.3))[0]
+    if on_ground and len(upright):
+        used = np.unique(mesh.faces[upright])
+        depth = np.full(len(V), -np.inf)
+        depth[used] = _depths(V[used], base, top, y0, y1)
+        deep = upright[depth[mesh.faces[upright]].min(axis=1) > 0.02 * r]
+        doors = []
+        for comp in _components(mesh.faces, deep):
+            Vc, Fc = _submesh(mesh, comp)
+            # at the foot of the ground floor and most of a storey tall (not a floor-line
+            # groove of a curtain wall, nor a window frame on a facet set into a curved wall)
+            if Vc[:, 1].min() < y0 + 0.25 * fh and np.ptp(Vc[:, 1]) > 0.3 * fh:
+                doors.append((float(Vc[:, 1].min()), len(doors), Vc, Fc))
+        listed = params.get("grammar_openings")
+        if isinstance(listed, list):  # the grammar says how many it made
+            want = sum(int(o.get("count", 1)) for o in listed if isinstance(o, dict) and o.get("kind") == "door")
+            doors = sorted(doors)[:want]
+        found += [("door", Vc, Fc) for *_, Vc, Fc in sorted(doors, key=lambda d: d[1])]
     found = [(k, Vc, Fc, _depths(Vc, base, top, y0, y1)) for k, Vc, Fc in found]
     dmin = min((float(d.min()) for *_, d in found), default=None)
     t = DEFAULT_WALL_M * r if dmin is None else min(0.9 * dmin, 2 * DEFAULT_WALL_M * r)
@@ -270,7 +281,7 @@ def mass_parts(mesh: Mesh, params: dict, scale: float) -> list[Part]:
         walls = [_slice_faces(mesh, y0, levels, i) for i in range(floors)]  # open surfaces: last resort
     wall_class = "IfcCurtainWall" if curtain else "IfcWall"
     for i, w in enumerate(walls):
-        parts.append(Part(wall_class, f"floor {i} walls", w, floor=i, props={"Floor": i}))
+        parts.append(Part(wall_class, f"floor {i} walls", w, floor=i))
 
     # slabs inside the walls
     if core is not None:
@@ -278,9 +289,9 @@ def mass_parts(mesh: Mesh, params: dict, scale: float) -> list[Part]:
         for i in range(floors):
             za = y0 + i * fh
             parts.append(Part("IfcSlab", f"floor {i} slab", _prism(core[0], core[1], y0, y1, za, za + s, WALL),
-                              floor=i, predefined="BASESLAB" if i == 0 and on_ground else "FLOOR", props={"Floor": i}))
+                              floor=i, predefined="BASESLAB" if i == 0 and on_ground else "FLOOR"))
         parts.append(Part("IfcSlab", "roof slab", _prism(core[0], core[1], y0, y1, y1 - s, y1, ROOF),
-                          floor=floors - 1, predefined="ROOF", props={"Floor": floors - 1}))
+                          floor=floors - 1, predefined="ROOF"))
 
     # windows and doors: a pane / leaf at the inner side of the wall, an opening through it
     pane = min(PANE_M * r, 0.3 * t)
@@ -293,16 +304,20 @@ def mass_parts(mesh: Mesh, params: dict, scale: float) -> list[Part]:
             continue
         mat = GLASS if kind == "window" else FRAME
         solid = thicken(Vc, Fc, lo + 0.02 * t, lo + 0.02 * t + pane, mat)
-        void = thicken(Vc, Fc, lo - margin, float(d.max()) + margin, WALL)
+        # the opening is the hole's outline shrunk by 1 mm: its sides must not coincide with
+        # the reveals (BIM kernels' booleans, CGAL's here, drop a wall on coplanar faces), and
+        # subtracting it from the wall that already has the hole then changes nothing
+        c = Vc.mean(axis=0)
+        size = float(np.ptp(Vc, axis=0).max())
+        shrunk = c + (Vc - c) * (1.0 - min(0.002 * r / max(size, 1e-12), 0.01))
+        void = thicken(shrunk, Fc, lo - margin, float(d.max()) + margin, WALL)
         floor = int(np.clip((Vc[:, 1].mean() - y0) // fh, 0, floors - 1))
         k = counts[kind]
         counts[kind] += 1
-        props = {"Floor": floor}
+        props = {}
         if kind == "window":
             ribbon = shape == "ribbon"
             props["Shape"] = "ribbon" if ribbon else (shape or "custom")
-        bb = Vc.max(axis=0) - Vc.min(axis=0)
-        props["Height"] = float(bb[1] * scale)
         parts.append(Part("IfcWindow" if kind == "window" else "IfcDoor", f"{kind} {k}", solid, floor=floor,
                           predefined="WINDOW" if kind == "window" else "DOOR", opening=void, props=props))
     return parts
@@ -356,8 +371,10 @@ class _Writer:
         self.styles: dict[str, object] = {}
         self.materials: dict[str, object] = {}
         self.by_material: dict[str, list] = {}
-        self.psets: dict[tuple, object] = {}
+        self.psets: dict[tuple, list] = {}  # (name, properties) -> the products that share it
+        self.colour_lists: dict[tuple, object] = {}
         self.guids: set[str] = set()
+        self._origin = None
 
     def guid(self, role: str) -> str:
         g = self.ios.guid.compress(uuid.uuid5(_NS, f"{self.seed}/{role}").hex)
@@ -371,6 +388,10 @@ class _Writer:
 
     def placement(self, rel, z: float = 0.0):
         f = self.f
+        if z == 0.0:  # every product sits at its container's origin: one shared axis placement
+            if self._origin is None:
+                self._origin = f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, 0.0)), None, None)
+            return f.createIfcLocalPlacement(rel, self._origin)
         return f.createIfcLocalPlacement(rel, f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, float(z))), None, None))
 
     def setup(self, name: str):
@@ -439,8 +460,10 @@ class _Writer:
         key, lk = material_key(main, wall), look(main, wall)
         f.createIfcStyledItem(fs, [self.style(key, lk)], None)
         if len(uniq) > 1:
-            rgb = [[float(c) for c in look(int(m), wall).rgba[:3]] for m in uniq]
-            f.createIfcIndexedColourMap(fs, None, f.createIfcColourRgbList(rgb), (inv + 1).tolist())
+            ck = (tuple(int(m) for m in uniq), wall)
+            if ck not in self.colour_lists:
+                self.colour_lists[ck] = f.createIfcColourRgbList([[float(c) for c in look(m, wall).rgba[:3]] for m in ck[0]])
+            f.createIfcIndexedColourMap(fs, None, self.colour_lists[ck], (inv + 1).tolist())
         rep = f.createIfcShapeRepresentation(self.body, "Body", "Tessellation", [fs])
         return f.createIfcProductDefinitionShape(None, None, [rep]), key, lk
 
@@ -458,13 +481,10 @@ class _Writer:
         return ent
 
     def pset(self, products, name: str, props: dict):
-        """One property set shared by `products` (typed values: IfcBoolean, IfcInteger,
-        IfcReal, IfcLabel, or an (ifc type, value) pair)."""
+        """Attach a property set to `products`; products with equal sets share one (written by
+        `finish`). Values: bool, int, float, str, or an (IFC type, value) pair; None is left out."""
         products = [p for p in products if p is not None]
-        if not products or not props:
-            return
-        f = self.f
-        vals = []
+        items = []
         for k, v in props.items():
             if v is None:
                 continue
@@ -478,13 +498,21 @@ class _Writer:
                 typ, v = "IfcReal", float(v)
             else:
                 typ, v = "IfcLabel", str(v)
-            vals.append(f.createIfcPropertySingleValue(k, None, f.create_entity(typ, v), None))
-        role = f"pset/{name}/{products[0].GlobalId}"
-        ps = f.createIfcPropertySet(self.guid(role), None, name, None, vals)
-        f.createIfcRelDefinesByProperties(self.guid(role + "/rel"), None, None, None, products, ps)
+            items.append((k, typ, v))
+        if products and items:
+            self.psets.setdefault((name, tuple(items)), []).extend(products)
+
+    def _write_psets(self):
+        f = self.f
+        for (name, items), products in self.psets.items():
+            vals = [f.createIfcPropertySingleValue(k, None, f.create_entity(typ, v), None) for k, typ, v in items]
+            role = f"pset/{name}/{products[0].GlobalId}"
+            ps = f.createIfcPropertySet(self.guid(role), None, name, None, vals)
+            f.createIfcRelDefinesByProperties(self.guid(role + "/rel"), None, None, None, products, ps)
 
     def finish(self):
         f = self.f
+        self._write_psets()
         for key, prods in self.by_material.items():
             f.createIfcRelAssociatesMaterial(self.guid(f"material/{key}"), None, None, None, prods, self.materials[key])
 
@@ -642,8 +670,7 @@ def _mass(w: _Writer, b: _Block, scale: float, info: dict, storeys, elevations, 
             w.pset([ent], common, {"IsExternal": part.ifc_class != "IfcSlab" or part.predefined == "ROOF"})
         if part.opening is not None:
             host = walls.get(part.floor)
-            bb = part.mesh.vertices.max(axis=0) - part.mesh.vertices.min(axis=0)
-            ent.OverallHeight = float(bb[1] * scale)
+            ent.OverallHeight, ent.OverallWidth = _extent(part.mesh, scale)
             if host is None:
                 continue
             sh = w.shape(_placed(part.opening, b.p, b.tr), elevations[si], wall)
@@ -651,6 +678,19 @@ def _mass(w: _Writer, b: _Block, scale: float, info: dict, storeys, elevations, 
                           ObjectPlacement=w.placement(host.ObjectPlacement), Representation=sh[0], PredefinedType="OPENING")
             w.f.createIfcRelVoidsElement(w.guid(f"voids/{b.e}/{part.role}"), None, None, None, host, op)
             w.f.createIfcRelFillsElement(w.guid(f"fills/{b.e}/{part.role}"), None, None, None, op, ent)
+
+
+def _extent(mesh: Mesh, scale: float) -> tuple[float, float]:
+    """Height and width (metres) of a pane or leaf: its vertical extent, and its extent along
+    the horizontal direction across its main face (for a ribbon: the chord of its ends)."""
+    V = mesh.vertices.astype(np.float64)
+    n, a = _face_normals(V, mesh.faces.astype(np.int64))
+    m = (n * a[:, None])[n @ np.array([0.0, 1.0, 0.0]) < 0.9].copy()
+    m = np.abs(m).sum(axis=0) * np.sign(m.sum(axis=0) + 1e-30)
+    t = np.array([-m[2], 0.0, m[0]])
+    t /= max(float(np.linalg.norm(t)), 1e-300)
+    along = V @ t
+    return float(np.ptp(V[:, 1]) * scale), float(np.ptp(along) * scale)
 
 
 def ifc_bytes(engine) -> bytes:
