@@ -129,11 +129,13 @@ class Opening:
     outline: list  # [[u, v], ...] counter-clockwise seen from outside
     source: str = "sketch"  # sketch | image
     entry: int = 0  # the Generate press (or sketch entry) that cut it; 0 from the API
+    # the facade grammar's openings it took the place of: [face, "window" | "door"] each
+    replaces: list = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
         return {"face": int(self.face), "kind": self.kind, "shape": self.shape,
                 "outline": [[float(u), float(v)] for u, v in self.outline], "source": self.source,
-                "entry": int(self.entry)}
+                "entry": int(self.entry), "replaces": [[int(f), str(k)] for f, k in self.replaces]}
 
 
 @dataclass

@@ -193,7 +193,8 @@ class SetAppearance(Command):
 @dataclass
 class RestyleBlock(Command):
     """A block regenerated with another appearance (Apply): swaps the generated geometry and
-    parameters; the pose and the hierarchy stay."""
+    parameters (and its openings' records, when it has openings); the pose and the hierarchy
+    stay."""
 
     block: int
     before: dict
@@ -201,9 +202,14 @@ class RestyleBlock(Command):
     name: str = "apply appearance"
 
     def _apply(self, engine, state):
+        from buildingsketch.components import Openings
+
         p = esper.component_for_entity(self.block, Primitive)
         for k, v in state.items():
-            setattr(p, k, v)
+            if k == "openings":  # cut again into the new walls (systems/openings.py recut)
+                esper.component_for_entity(self.block, Openings).items = list(v)
+            else:
+                setattr(p, k, v)
         p.dirty = True
         engine.session.dirty_blocks.append(self.block)
 

@@ -63,7 +63,7 @@ def world_summary(engine) -> list:
         ])
         cut = esper.try_component(e, Openings)
         if cut is not None and cut.items:  # only then: worlds without openings hash as before
-            blocks[-1].append([[o.face, o.kind, o.shape, o.source, o.entry, q(o.outline)] for o in cut.items])
+            blocks[-1].append([[o.face, o.kind, o.shape, o.source, o.entry, q(o.outline), o.replaces] for o in cut.items])
     states: dict[str, int] = {}
     for _e, st in esper.get_component(Stroke):
         if st.state in ("drawing", "done", "consumed"):

@@ -211,8 +211,10 @@ class GenerationSystem(System):
         after = {"params": out.params, "mesh": out.mesh, "footprint": np.asarray(out.footprint, dtype=np.float64),
                  "base_y": float(out.base_y), "top_y": float(out.top_y), "appearance": appearance}
         try:  # openings are kept in facade coordinates: cut them again into the new walls
-            after["mesh"] = openings.recut(self.engine, p, openings.openings_of(block).items, out.mesh, out.params,
-                                           after["footprint"], after["base_y"], after["top_y"], appearance)
+            before["openings"] = openings.openings_of(block).items
+            after["mesh"], after["openings"] = openings.recut(
+                self.engine, p, before["openings"], out.mesh, out.params, after["footprint"], after["base_y"],
+                after["top_y"], appearance)
         except OpeningError as err:
             self._reject_restyle(entry, f"{p.block_type}: its openings cannot be cut again ({err})")
             return

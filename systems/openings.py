@@ -12,7 +12,7 @@ openings again into a regenerated mesh (Apply appearance). Call everything insid
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import esper
 import numpy as np
@@ -148,7 +148,7 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
             why = og.problems(wall, face, xy, kind, dims, floors, others)
             if why is None:
                 mine = og.cutters(wall, face, xy, kind, dims)
-                plug, shave = og.plugs(p.mesh, wall, face, xy, dims)
+                plug, shave, replaced = og.plugs(p.mesh, wall, face, xy, dims)
                 adds += plug
                 cuts += shave + mine
         except og.OpeningError as err:
@@ -157,7 +157,7 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
             refused.append((i, why))
             continue
         uv = wall.from_metric(face, xy)
-        made.append(Opening(face, kind, shape, [[float(u), float(v)] for u, v in uv], source, int(entry)))
+        made.append(Opening(face, kind, shape, [[float(u), float(v)] for u, v in uv], source, int(entry), replaced))
     if not made:
         return None, refused, []
     try:
@@ -170,19 +170,21 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
 
 def recut(engine, p: Primitive, items: list[Opening], mesh, params, footprint, base_y, top_y, appearance):
     """A regenerated block's mesh with its openings cut again (they are stored in facade
-    coordinates, so they land where they were). Raises og.OpeningError."""
+    coordinates, so they land where they were), and the openings with what of the regenerated
+    facade grammar each now replaces. Raises og.OpeningError."""
     if not items:
-        return mesh
+        return mesh, items
     wall = og.Wall.of_block(params, footprint, base_y, top_y)
     dims = _dims(engine, p, wall, appearance)
-    cuts, adds = [], []
+    cuts, adds, now = [], [], []
     for o in items:
         f = int(o.face) % wall.n
         xy = _metric(wall, f, o)
-        plug, shave = og.plugs(mesh, wall, f, xy, dims)
+        plug, shave, replaced = og.plugs(mesh, wall, f, xy, dims)
         adds += plug
         cuts += shave + og.cutters(wall, f, xy, o.kind, dims)
-    return og.cut(mesh, cuts, adds)
+        now.append(replace(o, replaces=replaced))
+    return og.cut(mesh, cuts, adds), now
 
 
 def cut_loops(engine, req: OpeningRequest) -> None:

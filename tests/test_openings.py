@@ -198,6 +198,13 @@ def test_loops_on_a_facade_cut_a_window_and_a_door_with_frame_glass_and_leaf(bui
         {"kind": "door", "shape": "rect", "face": face, "source": "sketch"}]
     assert rep["rejected"] == [] and eng.session.pending_strokes == []
     assert len(eng.blocks()) == 1  # no block was made from the loops
+    # the grammar's windows and door the two took the place of are not listed any more
+    replaced = w.replaces + d.replaces
+    assert replaced and all(f == face for f, _k in replaced)
+    counted = sum(g["count"] for g in p.params.get("grammar_openings", []))
+    if counted:  # the mass generator lists the grammar's openings
+        grammar = [o for o in rep["blocks"][0]["openings"] if o["source"] == "grammar"]
+        assert len(grammar) == counted - len(replaced)
 
 
 def test_a_loop_off_the_wall_is_a_block_not_an_opening(building):

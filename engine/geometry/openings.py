@@ -493,16 +493,17 @@ def cutters(wall: Wall, face: int, xy: np.ndarray, kind: str, dims: Dims) -> lis
 PLUG_DEPTH_M = 0.6  # real metres: recesses at most this deep behind the wall are filled by a plug
 
 
-def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tuple[list, list]:
+def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tuple[list, list, list]:
     """What replaces the facade grammar's windows and doors that a new opening touches: solids to
     add (filling their recesses flush with the wall) and to subtract (shaving their raised frames
     and sills off), so the sketched opening replaces them instead of merging with them. They are
     found as pieces of frame- and glass-coloured faces (triangles sharing corners) on the
     opening's facade; pieces reaching out of the opening's neighbourhood (sill courses,
-    cornices, the plinth: they run along the facade) stay."""
+    cornices, the plinth: they run along the facade) stay. The third list says what was
+    replaced: [face, "window" | "door"] per piece (a door's piece has no glass)."""
     sel = np.nonzero(np.isin(mesh.materials, (GLASS, FRAME)))[0]
     if not len(sel):
-        return [], []
+        return [], [], []
     mine = Polygon(xy).buffer(0.5 * dims.frame)
     deep = PLUG_DEPTH_M / dims.scale
     reach = 2.0 / dims.scale  # windows are a few metres across: look that far around the new one
@@ -519,7 +520,7 @@ def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tupl
     tin = inside[mesh.faces[sel]]  # (T, 3)
     cand = tin.any(axis=1)
     if not cand.any():
-        return [], []
+        return [], [], []
     F = mesh.faces[sel[cand]].astype(np.int64)
     whole = tin[cand].all(axis=1)
     loc = wall.locate(Vm[F.reshape(-1)])
@@ -542,7 +543,9 @@ def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tupl
     hi = np.full((n_comp, 2), -np.inf)
     np.minimum.at(lo, np.repeat(comp, 3), xyv.reshape(-1, 2))
     np.maximum.at(hi, np.repeat(comp, 3), xyv.reshape(-1, 2))
-    adds, shaves = [], []
+    glazed = np.zeros(n_comp, dtype=bool)
+    np.logical_or.at(glazed, comp, mesh.materials[sel[cand]] == GLASS)
+    adds, shaves, replaced = [], [], []
     g = 0.3 * dims.frame
     for c in np.nonzero(ok)[0]:
         if hi[c, 1] - lo[c, 1] > 0.8 * wall.slant[face] or not mine.intersects(shapely.box(*lo[c], *hi[c])):
@@ -550,7 +553,9 @@ def plugs(mesh: Mesh, wall: Wall, face: int, xy: np.ndarray, dims: Dims) -> tupl
         for z0, z1, into in ((-deep, 0.0, adds), (0.0, dims.out, shaves)):
             V2, F2 = wall_box(wall, face, lo[c] - g, hi[c] + g, z0, z1)
             into.append((V2, F2, np.full(len(F2), WALL)))
-    return adds, shaves
+        u_mid = wall.from_metric(face, [0.5 * (lo[c] + hi[c])])[0, 0]
+        replaced.append([int((face + np.floor(u_mid)) % n), "window" if glazed[c] else "door"])
+    return adds, shaves, replaced
 
 
 def wall_box(wall: Wall, face: int, lo, hi, z0: float, z1: float) -> tuple[np.ndarray, np.ndarray]:

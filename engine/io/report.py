@@ -65,13 +65,25 @@ def massing_totals(blocks: list[dict]) -> dict:
 
 
 def openings_list(p, items) -> list[dict]:
-    """A block's openings (interfaces.md): the facade grammar's windows and doors, when its
-    generator lists them (params["grammar_openings"]), then those sketched or cut from images."""
+    """A block's openings (interfaces.md), one entry each: the facade grammar's windows and doors
+    (its generator counts them per facade, kind and shape in params["grammar_openings"]), less
+    those a sketched or image opening took the place of, then the sketched and image ones."""
+    gone: dict[tuple, int] = {}
+    for o in items:
+        for face, kind in o.replaces:
+            gone[(int(face), kind)] = gone.get((int(face), kind), 0) + 1
     out = []
     grammar = p.params.get("grammar_openings") if isinstance(p.params, dict) else None
     for g in grammar if isinstance(grammar, list) else ():
-        if isinstance(g, dict):
-            out.append({"kind": g.get("kind"), "shape": g.get("shape"), "face": g.get("face"), "source": "grammar"})
+        if not isinstance(g, dict):
+            continue
+        n = g.get("count", 1)
+        n = int(n) if isinstance(n, int) and not isinstance(n, bool) else 1
+        key = (g.get("face"), g.get("kind"))
+        take = min(n, gone.get(key, 0))
+        gone[key] = gone.get(key, 0) - take
+        out += [{"kind": g.get("kind"), "shape": g.get("shape"), "face": g.get("face"), "source": "grammar"}
+                for _ in range(n - take)]
     for o in items:
         out.append({"kind": o.kind, "shape": o.shape, "face": int(o.face), "source": o.source})
     return out

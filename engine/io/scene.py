@@ -215,7 +215,8 @@ def _fill(eng, doc: dict) -> None:
             tr = Transform(tuple(float(x) for x in d["translation"]), float(d["yaw"]))
             cut = Openings([Opening(int(o["face"]), str(o["kind"]), str(o["shape"]),
                                     [[float(u), float(v)] for u, v in o["outline"]], str(o.get("source", "sketch")),
-                                    int(o.get("entry", 0))) for o in d.get("openings", [])])
+                                    int(o.get("entry", 0)), [[int(f), str(k)] for f, k in o.get("replaces", [])])
+                               for o in d.get("openings", [])])
             e = esper.create_entity(p, tr, Hierarchy(), cut)
             bids[int(d["id"])] = e
             s.blocks.append(e)

@@ -300,6 +300,8 @@ class SceneOpening(Struct, forbid_unknown_fields=True):
                        Meta(min_length=3, max_length=4096)]
     source: Literal["sketch", "image"] = "sketch"
     entry: Annotated[int, Meta(ge=0, le=1 << 40)] = 0
+    replaces: Annotated[list[tuple[Annotated[int, Meta(ge=0, le=1 << 20)], Literal["window", "door"]]],
+                        Meta(max_length=4096)] = []
 
 
 class SceneBlock(Struct):
