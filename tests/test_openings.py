@@ -265,6 +265,12 @@ def test_openings_survive_apply_appearance_moves_and_scene_files(building, tmp_p
     mid = (uv[:, 0].min() + 0.01, uv[:, 1].min() + 0.02, uv[:, 0].max() - 0.01, uv[:, 1].max() - 0.02)
     assert set(mats_at_depth(p.mesh, wall, w.face, dims.depth, mid)) == {GLASS}
     assert dims.depth > og.Dims.of("brick", 100.0, wall).depth
+    restyled = p.mesh
+    with eng.active():  # Apply is one command with the openings cut again: undo, redo
+        eng.commands.undo()
+        assert eng.blocks()[0][1].appearance.wall == "brick" and openings(eng, block) == [w]
+        eng.commands.redo()
+    assert eng.blocks()[0][1].mesh is restyled and openings(eng, block) == [w]
     # moved and turned: still the same opening on the same facade (block coordinates)
     actions.move_block(eng, block, by=(0.3, 0.0, 0.1), yaw=0.5)
     tick(eng)
