@@ -84,9 +84,12 @@ class Wall:
         for r, edges in enumerate(runs):
             self.run_of[edges] = r
         self.runs = runs
+        # a round facade: one run all the way round, no corner (facade_runs gives one run too
+        # for an outline with a single corner)
+        self.round = len(runs) == 1 and not _has_corner(self.top)
         smooth = self.run_of == np.roll(self.run_of, 1)  # vertex j between edges j-1 and j
         if len(runs) == 1:
-            smooth[:] = len(runs[0]) == n and not _has_corner(self.top)
+            smooth[:] = self.round
         prev = np.roll(self.n3, 1, axis=0)
         vn = np.where(smooth[:, None], self.n3 + prev, self.n3)
         self.n_start = vn / np.linalg.norm(vn, axis=1, keepdims=True)
@@ -184,8 +187,8 @@ class Wall:
     def run_span(self, face: int) -> tuple[float, float]:
         """The u range of the facade (run of smoothly joined walls) that wall `face` belongs to."""
         edges = self.runs[int(self.run_of[face])]
-        if len(edges) >= self.n and not _has_corner(self.top):
-            return -float(self.n), float(self.n)  # a round facade: no side edges
+        if self.round:
+            return -float(self.n), float(self.n)  # no side edges
         pos = edges.index(face)
         return -float(pos), float(len(edges) - pos)
 
@@ -305,7 +308,10 @@ def classify(xy) -> tuple[str, np.ndarray]:
         if e["b"] >= 0.85 * e["a"]:  # a circle meant: round it exactly (same area)
             r = float(np.sqrt(e["a"] * e["b"]))
             return "circle", ccw(circle_outline(e["center"], r, r))
-        ang = e["angle"] if abs(np.sin(e["angle"])) > 0.2 and abs(np.cos(e["angle"])) > 0.2 else round(e["angle"] / (np.pi / 2)) * (np.pi / 2)
+        ang = e["angle"]
+        level = round(ang / (np.pi / 2)) * (np.pi / 2)
+        if abs(ang - level) < np.radians(12.0):  # an oval meant level or upright: square it
+            ang = level
         return "circle", ccw(circle_outline(e["center"], e["a"], e["b"], ang))
     if len(verts) == 3:
         return "triangle", _beautify_triangle(verts)
