@@ -303,7 +303,8 @@ def classify(xy) -> tuple[str, np.ndarray]:
         round_err = _rms_to(Polygon(ell).exterior, p)
     except fitting.FitError:
         e, round_err = None, np.inf
-    poly_err = _rms_to(Polygon(verts).exterior, p) if len(verts) >= 3 else np.inf
+    fine = _approx(poly, 0.015 * per)  # the custom polygon, if it comes to that
+    poly_err = _rms_to(Polygon(fine).exterior, p) if len(fine) >= 3 else np.inf
     if e is not None and round_err < poly_err and len(verts) >= 4 and e["b"] > 0.4 * e["a"]:
         if e["b"] >= 0.85 * e["a"]:  # a circle meant: round it exactly (same area)
             r = float(np.sqrt(e["a"] * e["b"]))
@@ -313,17 +314,24 @@ def classify(xy) -> tuple[str, np.ndarray]:
         if abs(ang - level) < np.radians(12.0):  # an oval meant level or upright: square it
             ang = level
         return "circle", ccw(circle_outline(e["center"], e["a"], e["b"], ang))
-    if len(verts) == 3:
-        return "triangle", _beautify_triangle(verts)
+    def fits(outline) -> bool:  # explains the points about as well as the custom polygon would
+        return _rms_to(Polygon(outline).exterior, p) <= 1.5 * poly_err + 1e-4 * per
+
+    if len(verts) == 3 or len(fine) == 3:
+        tri = _refit_corners(fine if len(fine) == 3 else verts, p)
+        if len(fine) == 3 or fits(tri):  # even the fine polygon has three corners, or nearly
+            return "triangle", _beautify_triangle(tri)
+    rect = None
     if len(verts) == 4 and _convex(verts) and np.abs(_angles(verts) - 90).max() < 20:
         rect, fr = fitting.fit_rectangle(p)
+    if rect is not None and fits(rect):  # not an arch-topped window whose coarse polygon has 4 corners
         ang = float(np.degrees(np.arctan2(fr["axis_u"][1], fr["axis_u"][0]))) % 90.0
         if min(ang, 90 - ang) < 12.0:  # meant straight: square to the wall
             hw, hh = (fr["half_u"], fr["half_v"]) if ang < 45 else (fr["half_v"], fr["half_u"])
             c = fr["center"]
             rect = np.array([[c[0] - hw, c[1] - hh], [c[0] + hw, c[1] - hh], [c[0] + hw, c[1] + hh], [c[0] - hw, c[1] + hh]])
         return "rect", ccw(np.asarray(rect, dtype=np.float64))
-    return "custom", _approx(poly, 0.015 * per)
+    return "custom", fine
 
 
 def _approx(poly: Polygon, eps: float) -> np.ndarray:
@@ -346,6 +354,35 @@ def _approx(poly: Polygon, eps: float) -> np.ndarray:
             break
         v = np.delete(v, i, axis=0)
     return v
+
+
+def _refit_corners(verts: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """A straight-sided polygon's corners where lines fitted to the points of its sides meet
+    (the approximation keeps drawn points, which a rounded corner puts off the corner); the
+    polygon as it was when a side has too few points or two sides are parallel."""
+    a, b = verts, np.roll(verts, -1, axis=0)
+    ab = b - a
+    L2 = np.maximum((ab * ab).sum(1), 1e-300)
+    t = np.clip(((pts[:, None, :] - a[None]) * ab[None]).sum(2) / L2, 0.0, 1.0)
+    d = np.linalg.norm(pts[:, None, :] - (a[None] + t[..., None] * ab[None]), axis=2)
+    owner = np.argmin(d, axis=1)
+    lines = []
+    for i in range(len(verts)):
+        q = pts[(owner == i) & (t[:, i] > 0.15) & (t[:, i] < 0.85)]  # away from the corners
+        if len(q) < 3:
+            return verts
+        c = q.mean(axis=0)
+        lines.append((c, np.linalg.svd(q - c)[2][0]))
+    out = []
+    for i in range(len(verts)):
+        (c0, d0), (c1, d1) = lines[i - 1], lines[i]
+        m = np.column_stack([d0, -d1])
+        if abs(np.linalg.det(m)) < 1e-6:
+            return verts
+        s = np.linalg.solve(m, c1 - c0)
+        out.append(c0 + s[0] * d0)
+    out = np.array(out)
+    return ccw(out) if Polygon(out).is_valid else verts
 
 
 def _beautify_triangle(v: np.ndarray) -> np.ndarray:
