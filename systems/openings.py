@@ -25,6 +25,9 @@ from buildingsketch.engine.placement import PlacedCache, pivot, placed_levels, r
 from buildingsketch.engine.session import GenerateRequest
 
 
+MAX_SHAPES = 1000  # per cut_openings call: each is a boolean's worth of work
+
+
 @dataclass
 class OpeningRequest(GenerateRequest):
     """A Generate whose strokes are loops on walls: (stroke id, block, face, loop (N, 2) in wall
@@ -238,8 +241,11 @@ def cut_shapes(engine, block: int, face, shapes, source: str = "image") -> list[
     if source not in og.SOURCES:
         return [f"unknown source {source!r} (one of {', '.join(og.SOURCES)})"]
     face = int(face)
+    shapes = shapes if isinstance(shapes, (list, tuple)) else [shapes]
+    if len(shapes) > MAX_SHAPES:
+        return [f"{len(shapes)} shapes in one cut (at most {MAX_SHAPES})"]
     wanted, index, reasons = [], [], []
-    for i, sh in enumerate(shapes if isinstance(shapes, (list, tuple)) else [shapes]):
+    for i, sh in enumerate(shapes):
         why, w = _shape_problem(wall, face, sh)
         if why:
             reasons.append((i, f"shape {i + 1}: {why}"))

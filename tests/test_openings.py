@@ -353,6 +353,8 @@ def test_cut_openings_cuts_what_fits_as_one_command_and_says_why_not(building):
     assert actions.cut_openings(eng, block, 7, shapes[:1])[0].startswith(f"block {block} has no facade 7")
     assert actions.cut_openings(eng, block, face, shapes[:1], source="photo")[0].startswith("unknown source")
     assert actions.cut_openings(eng, "x", 0, shapes[:1]) == ["block 'x' does not exist"]
+    assert actions.cut_openings(eng, block, face, shapes[:1] * 1001) == ["1001 shapes in one cut (at most 1000)"]
+    assert actions.cut_openings(eng, block, face, [None, 3])[0] == "shape 1: not a {shape, kind, outline} object"
     assert eng.digest() == d
 
 
