@@ -21,7 +21,7 @@ from shapely.geometry import Polygon
 from buildingsketch.components import Opening, Openings, Primitive, Rejection, Stroke, Transform
 from buildingsketch.engine.commands import CutOpenings
 from buildingsketch.engine.geometry import openings as og
-from buildingsketch.engine.placement import PlacedCache, pivot, placed_levels, rotate_xz
+from buildingsketch.engine.placement import PlacedCache, pivot, rotate_xz
 from buildingsketch.engine.session import GenerateRequest
 
 
@@ -101,11 +101,6 @@ def facade_loops(engine, stroke_ids, placed: PlacedCache | None = None) -> tuple
     return found, rest
 
 
-def _on_ground(p: Primitive, e: int) -> bool:
-    tr = esper.component_for_entity(e, Transform)
-    return placed_levels(p, tr)[0] <= 1e-6
-
-
 def _floors(p: Primitive) -> int:
     f = p.params.get("floors") if isinstance(p.params, dict) else None
     return int(f) if isinstance(f, (int, float)) and not isinstance(f, bool) and f >= 1 else 1
@@ -127,13 +122,13 @@ def _dims(engine, p: Primitive, wall: og.Wall, appearance=None) -> og.Dims:
 def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tuple[dict | None, list[tuple[int, str]], list[Opening]]:
     """Cut the wanted openings into block `e`: each {"face", "xy" (wall metres relative to
     face), "shape" (None: classify and beautify the drawn loop), "kind" (None: a door when it
-    touches the bottom of a ground floor)}. Returns (the CutOpenings change for this block or
+    touches the bottom of the wall)}. Returns (the CutOpenings change for this block or
     None, refusals (index, reason), the openings made)."""
     p = esper.component_for_entity(e, Primitive)
     ops = openings_of(e)
     wall = wall_of(p)
     dims = _dims(engine, p, wall)
-    floors, ground = _floors(p), _on_ground(p, e)
+    floors = _floors(p)
     made, cuts, adds, refused = [], [], [], []
     for i, w in enumerate(wanted):
         face = int(w["face"])
@@ -143,7 +138,9 @@ def plan_cut(engine, e: int, wanted: list[dict], source: str, entry: int) -> tup
             if shape is None:
                 shape, xy = og.classify(xy)
             S = float(wall.slant[face])
-            kind = w.get("kind") or ("door" if ground and og.is_door(xy, S) else "window")
+            # the bottom floor of any mass is its ground floor: on a block standing on another
+            # one too (a door onto the roof below) rather than a window refused for its frame
+            kind = w.get("kind") or ("door" if og.is_door(xy, S) else "window")
             if kind == "door" and og.is_door(xy, S):
                 xy = og.door_snap(xy, S)
             run = wall.run_of[face]
