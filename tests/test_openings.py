@@ -463,3 +463,25 @@ def test_while_drawing_on_a_facade_the_live_prediction_says_opening(building):
     # from once the pen has moved more than a few millimetres on the wall
     assert len(seen) > 3 and seen[-1] == "opening" and seen.count("opening") >= len(seen) - 1, seen
     assert f"block {block}'s facade" in eng.session.live_prediction.reason
+
+
+def test_a_freeform_facade_and_a_door_onto_a_podium_roof():
+    rng = np.random.default_rng(9)
+    L = [[-0.1, 0.15, -0.08], [0.1, 0.15, -0.08], [0.1, 0.15, 0.0], [0.0, 0.15, 0.0], [0.0, 0.15, 0.08], [-0.1, 0.15, 0.08]]
+    podium = [[0.3, 0.09, -0.06], [0.5, 0.09, -0.06], [0.5, 0.09, 0.06], [0.3, 0.09, 0.06]]
+    tower = [[0.33, 0.24, -0.04], [0.47, 0.24, -0.04], [0.47, 0.24, 0.04], [0.33, 0.24, 0.04]]
+    f32 = np.float32
+    entries = [{"strokes": [polyline(L, 240, 0.0008, rng).astype(f32)]},
+               {"strokes": [polyline(np.column_stack([rect(-0.08, 0.065, -0.04, 0.082), np.full(4, 0.08)]), 140, 0.0003, rng).astype(f32)]},
+               {"strokes": [polyline(podium, 200, 0.0008, rng).astype(f32)]},
+               {"strokes": [polyline(tower, 200, 0.0008, rng).astype(f32)]},
+               {"strokes": [polyline(np.column_stack([rect(0.37, 0.0905, 0.4, 0.11), np.full(4, 0.04)]), 140, 0.0003, rng).astype(f32)]}]
+    eng = Engine(Config(generation_worker=False))
+    try:
+        run_entries(eng, entries)
+        (a, pa), (_b, _pb), (c, pc) = eng.blocks()
+        assert pa.block_type == "freeform" and [(o.kind, o.shape) for o in eng.component(a, Openings).items] == [("window", "rect")]
+        assert eng.component(c, Openings).items[0].kind == "door"  # the tower's lowest floor
+        assert pa.mesh.is_watertight() and pc.mesh.is_watertight() and eng.session.rejected == []
+    finally:
+        eng.close()
