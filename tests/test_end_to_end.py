@@ -42,10 +42,10 @@ def test_demo_fails_loudly_when_a_generator_is_broken(tmp_path, monkeypatch, cap
     from buildingsketch.engine import cli
     from buildingsketch.engine.geometry import csg
 
-    def gone(*a, **k):
-        raise AttributeError("type object 'Manifold' has no attribute 'compose'")
+    def gone(*a, **k):  # the facade grammar no longer calls compose; every mass triangulates
+        raise AttributeError("module 'manifold3d' has no attribute 'triangulate'")
 
-    monkeypatch.setattr(csg, "compose", gone)
+    monkeypatch.setattr(csg.m3, "triangulate", gone)
     rc = cli.main(["demo", "--out", str(tmp_path)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1
