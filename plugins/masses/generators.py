@@ -63,9 +63,11 @@ def segment_labels(ctx: GenerateContext, pts3: np.ndarray) -> tuple[np.ndarray, 
 
 def _mass_below(ctx: GenerateContext, outline: np.ndarray, top_y: float):
     """The highest existing mass whose footprint overlaps the outline and whose top is below."""
+    if not ctx.blocks:
+        return None
     area = abs(pg.area_from_above(outline))
     best = None
-    for b in ctx.blocks or ():
+    for b in ctx.blocks:
         if b.category != "mass":
             continue
         fp = np.asarray(b.footprint, dtype=np.float64).reshape(-1, 2)
@@ -110,11 +112,13 @@ def _fit(kind: str, ctx: GenerateContext, loop3: np.ndarray):
         outline, desc = fitting.freeform_outline(loop, labels)
         extra["segments"] = desc
         extra["segmenter"] = source
-    outline = pg.ensure_ccw(outline)
-    # a fitted rectangle or ellipse polygon is simple by construction; freeform outlines are not
-    if kind == "freeform" and not pg.is_simple(outline):
-        raise FitError("top outline crosses itself")
-    if abs(pg.area_from_above(outline)) < MIN_SIZE ** 2:
+    # a fitted rectangle or ellipse polygon is CCW and simple by construction (and a cuboid's
+    # sides were checked against MIN_SIZE above); a freeform outline is checked here
+    if kind == "freeform":
+        outline = pg.ensure_ccw(outline)
+        if not pg.is_simple(outline):
+            raise FitError("top outline crosses itself")
+    if kind != "cuboid" and abs(pg.area_from_above(outline)) < MIN_SIZE ** 2:
         raise FitError("top outline encloses almost no area")
     return outline, runs, extra
 
