@@ -279,16 +279,19 @@ def _tessellate(f, products, subtract: bool) -> dict:
 
 
 @needs_ifc
-def test_the_geometry_kernel_tessellates_every_product_and_openings_change_no_wall(stacked):
+@pytest.mark.parametrize("scene", ["demo", "stacked"])
+def test_the_geometry_kernel_tessellates_every_product_and_openings_change_no_wall(scene, request):
     import trimesh
 
-    path, _ = stacked
+    path, _ = request.getfixturevalue(scene)
     f = _open(path)
     products = [p for p in f.by_type("IfcProduct") if p.Representation is not None and not p.is_a("IfcOpeningElement")]
     plain = _tessellate(f, products, subtract=False)
     assert set(plain) == {p.id() for p in products}
     assert all(len(fa) for _, fa in plain.values())
-    walls = f.by_type("IfcWall")
+    if scene == "demo":  # subtracting the cylinder's 41 arched openings takes CGAL minutes
+        return
+    walls = f.by_type("IfcWall") + f.by_type("IfcCurtainWall")
     cut = _tessellate(f, walls, subtract=True)
     for w in walls:
         a = trimesh.Trimesh(*plain[w.id()])

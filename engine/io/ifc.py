@@ -37,6 +37,7 @@ ifcopenshell is imported only here and only when used.
 """
 from __future__ import annotations
 
+import os
 import uuid
 from dataclasses import dataclass, field
 
@@ -268,6 +269,8 @@ def mass_parts(mesh: Mesh, params: dict, scale: float) -> list[Part]:
             e = 0.01 * H + r * 0.01
             ext = _prism(core[0], core[1], y0, y1, y0 - e, y1 + e, WALL)
             man = man - _manifold(ext)
+            if hasattr(man, "simplify"):  # merge the boolean's sub-10-µm edges: CGAL-based
+                man = man.simplify(1e-5 * r)  # kernels (BIM tools') reject such slivers
         walls, rest = [], man
         for z in levels:
             above, below = rest.split_by_plane((0.0, 1.0, 0.0), z)
@@ -395,7 +398,13 @@ class _Writer:
         return f.createIfcLocalPlacement(rel, f.createIfcAxis2Placement3D(f.createIfcCartesianPoint((0.0, 0.0, float(z))), None, None))
 
     def setup(self, name: str):
+        from buildingsketch import __version__
+
         f = self.f
+        # tessellated geometry is IFC4 Reference View (the default header says Coordination View)
+        f.header.file_description.description = ("ViewDefinition [ReferenceView_V1.2]",)
+        f.header.file_name.name = "model.ifc"
+        f.header.file_name.originating_system = f"buildingsketch {__version__}"
         units = f.createIfcUnitAssignment([
             f.createIfcSIUnit(None, "LENGTHUNIT", None, "METRE"),
             f.createIfcSIUnit(None, "AREAUNIT", None, "SQUARE_METRE"),
@@ -699,4 +708,6 @@ def ifc_bytes(engine) -> bytes:
 
 def write_ifc(engine, path) -> None:
     """`path` (model.ifc), written atomically. Raises IfcUnavailable without ifcopenshell."""
-    write_atomic(path, ifc_bytes(engine))
+    f = ifc_model(engine)
+    f.header.file_name.name = os.path.basename(os.fspath(path))
+    write_atomic(path, f.to_string().encode("utf-8"))
