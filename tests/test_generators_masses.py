@@ -265,6 +265,24 @@ def test_facade_details_frames_sills_cornices_plinth():
     assert info["door"]
 
 
+def test_curtain_wall_mullions():
+    """A glass curtain wall: frame-coloured mullions stand proud on every floor, the facade is
+    glass and frame only, and the mullions are not openings."""
+    from buildingsketch.engine.geometry import facade
+    from buildingsketch.engine.mesh import MATERIAL_ID
+
+    R = _axis_rect()
+    st = facade.Style.from_appearance({"wall": "glass", "floor_height": 3.0}, 100.0)
+    mesh, info = facade.build_mass(R, R, 0.0, 0.12, st)
+    det = facade.Details.of(st, info["floor_height"])
+    cen, n = _tri_geom(mesh)
+    bars = (mesh.materials == MATERIAL_ID["frame"]) & (n[:, 2] > 0.999) & np.isclose(cen[:, 2], 0.035 + det.fp, atol=1e-7)
+    floors_with_bars = {int(y // info["floor_height"]) for y in cen[bars, 1]}
+    assert floors_with_bars == set(range(info["floors"]))
+    assert (mesh.materials == MATERIAL_ID["wall"]).sum() == 0
+    assert info["windows"] == 0 and [o["kind"] for o in info["grammar_openings"]] == ["door"]
+
+
 def test_grammar_openings_params():
     """params['grammar_openings']: counts per footprint edge, kind and interface shape name."""
     rng = np.random.default_rng(40)

@@ -188,6 +188,13 @@ def _stamp(kind: str, w: float, h: float, det: Details, depth: float, back) -> S
     reveal down to the recess back (glass, or the door leaf), and for windows with a sill a
     sill under the frame (the frame's bottom member sits on it)."""
     fw, fp = det.fw, det.fp
+    if kind == "bar":  # a mullion: a raised bar, no opening
+        o = np.array([(-w / 2, -h / 2), (w / 2, -h / 2), (w / 2, h / 2), (-w / 2, h / 2)])
+        X = np.vstack([np.column_stack([o, np.zeros(4)]), np.column_stack([o, np.full(4, fp)])])
+        i = np.arange(4)
+        j = (i + 1) % 4
+        F = np.vstack([_quads(i, j, j + 4, i + 4), _quads(4, 5, 6, 7)])  # sides out, front +z
+        return Stamp(X, F, np.full(len(F), csg.FRAME, dtype=np.uint8), i.copy(), w / 2, -h / 2, h / 2, 0.0, fp, w * h)
     if kind == "arched":
         r = w / 2
         yc = max(h / 2 - r, -h / 2 + 0.25 * h)
@@ -519,7 +526,8 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     # --- tiles: which columns get an opening, and how wide ---------------------------------
     cols = []  # per column: run vertices, sigma along the run, window width w, door width dw
     w_min = style.r(0.45) * kscale
-    if punched or want_door:
+    mullions = curtain and frames_fit
+    if punched or want_door or mullions:
         dh_in = depth
         if tilted:
             d_edge = (nrm_top * (base - top)).sum(1)
@@ -614,6 +622,29 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     # a ribbon block's ground floor has the door and punched windows instead of its ribbon
     no_rib0 = ribbon and any(c["dw"] > 0 for c in cols)
     cols = [c for c in cols if ((punched or no_rib0) and c["w"] >= w_min) or c["dw"] > 0]
+    if mullions:
+        # a curtain wall's mullions: raised bars every half window spacing, on every floor
+        bw = style.r(0.12) * kscale
+        nb = np.floor(L_run / (0.5 * style.window_spacing)).astype(np.int64)
+        if int((np.maximum(nb - 1, 0)).sum()) * floors > 2 * MAX_OPENINGS:
+            nb = np.floor(nb / (int((np.maximum(nb - 1, 0)).sum()) * floors / (2 * MAX_OPENINGS))).astype(np.int64)
+        doors = [c for c in cols if c["dw"] > 0]
+        for ri in np.nonzero(nb >= 2)[0]:
+            ri = int(ri)
+            sig = np.arange(1, nb[ri]) / nb[ri]
+            room = np.minimum(sig * L_run[ri] - c0[ri], (1 - sig) * L_run[ri] - c1[ri]) - extra[ri]
+            if ri not in vids:
+                edges = runs_idx[ri]
+                vids[ri] = (_run_vertices(edges, nv), np.concatenate([[0.0], np.cumsum(seg_t[edges])]))
+            vid, s_cum = vids[ri]
+            for q in np.nonzero(room >= bw / 2 + det.margin)[0]:
+                e_loc = int(np.clip(np.searchsorted(s_cum, sig[q] * lt[ri], side="right") - 1, 0, len(vid) - 2))
+                # not through the door (on the ground floor)
+                skip0 = any(d["vid"] is vid and abs(d["sig"] - sig[q]) * L_run[ri] < d["dw"] / 2 + det.fw + bw / 2 + 2 * det.margin
+                            for d in doors)
+                cols.append({"vid": vid, "s_cum": s_cum, "sig": float(sig[q]), "w": float(bw), "room": float(room[q]),
+                             "tw": float(L_run[ri] / nb[ri]), "dw": 0.0, "edge": int(runs_idx[ri][e_loc]),
+                             "bar": True, "skip0": skip0})
 
     # --- flatten curved facades under their openings ----------------------------------------
     T, B = top, base
@@ -625,11 +656,13 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         else:
             runs_cols.setdefault(id(c["vid"]), []).append(ci)
     for cis in runs_cols.values():
+        cis = sorted(cis, key=lambda ci: cols[ci]["sig"])
         vid, s_cum = cols[cis[0]]["vid"], cols[cis[0]]["s_cum"]
         P = top[vid]
         L = float(s_cum[-1])
         sc = np.array([cols[ci]["sig"] * L for ci in cis])
-        need = np.array([max(cols[ci]["w"] / 2 + det.fw + det.sill_e if (punched or no_rib0) else 0.0,
+        need = np.array([cols[ci]["w"] / 2 if cols[ci].get("bar") else
+                         max(cols[ci]["w"] / 2 + det.fw + det.sill_e if (punched or no_rib0) else 0.0,
                              cols[ci]["dw"] / 2 + det.fw) for ci in cis]) + flat_extra
         half = need.copy()
         for _ in range(6):  # a chord is shorter than its arc: widen each span until it fits
@@ -728,8 +761,25 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
     stamps: dict = {}
     groups: dict = {}  # stamp key -> lists of face, section, yc, fsig, edge
     win_floors = np.nonzero(floor_sec >= 0)[0] if (punched or no_rib0) else np.zeros(0, dtype=np.int64)
+    uy_min = float(u_f[:, 1].min())
     for c in cols:
         m = c["face"]
+        if c.get("bar"):
+            for f in np.nonzero(floor_sec >= 0)[0]:
+                if f == 0 and c["skip0"]:
+                    continue
+                si = int(floor_sec[f])
+                ya, yb = secs[si][0], secs[si][1]
+                h = (yb - ya - 4 * det.margin - det.fp) / max(uy_min, 0.3)
+                if h <= 0:
+                    continue
+                key = ("bar", round(c["w"], 12), round(h, 12))
+                if key not in stamps:
+                    stamps[key] = _stamp("bar", c["w"], h, det, 0.0, csg.FRAME)
+                g = groups.setdefault(key, ([], [], [], [], []))
+                for lst, v in zip(g, (m, si, 0.5 * (ya + yb), c["fsig"], c["edge"])):
+                    lst.append(np.array([v]))
+            continue
         fl = win_floors
         if c["dw"] > 0 and floor_sec[0] >= 0:
             si = int(floor_sec[0])
@@ -794,6 +844,8 @@ def build_mass(top, base, y0: float, y1: float, style: Style, door: bool = True,
         inst_sec.append(si)
         inst_v0.append(starts)
         inst_key += [key] * len(m)
+        if key[0] == "bar":
+            continue
         what = "door" if key[0] == "door" else "window"
         for e, n in zip(*np.unique(ed, return_counts=True)):
             counted[(int(e), what)] = counted.get((int(e), what), 0) + int(n)
