@@ -95,21 +95,73 @@ def script_apply(n):  # Return makes the block; then wall material -> glass, App
         return steps[n], []
     return script(n) if n < A0 else ([], [])
 
+ORBIT = len(sys.argv) > 4 and sys.argv[4] == "orbit"
+O0 = 12  # orbit: right-drag on frames 2-9, a scroll notch on 10; the stroke starts here
+live = []  # orbit: the stroke's pixels through the app's own (orbited) camera
+
+def script_orbit(n):
+    if n == 2:
+        return [{"type": "move", "x": 640, "y": 400}, {"type": "down", "x": 640, "y": 400, "button": "right"}], []
+    if 3 <= n <= 8:
+        return [{"type": "move", "x": 640 - 40 * (n - 2), "y": 400 - 12 * (n - 2)}], []
+    if n == 9:
+        return [{"type": "up", "x": 400, "y": 328, "button": "right"}], []
+    if n == 10:
+        return [{"type": "scroll", "x": 640, "y": 400, "dy": 1.0}], []
+    if n < O0:
+        return [], []
+    if not live:
+        cam = args.view.camera
+        live.extend(cam.to_pixel(p) for p in world_path)
+    k = n - O0
+    if k == 0:
+        x, y = live[0]
+        return [{"type": "move", "x": x, "y": y}, {"type": "down", "x": x, "y": y, "button": "left"}], []
+    if 1 <= k <= len(live):
+        x, y = live[k - 1]
+        return [{"type": "move", "x": x, "y": y}], []
+    if k == len(live) + 1:
+        return [{"type": "up", "x": live[-1][0], "y": live[-1][1], "button": "left"}], []
+    if k == len(live) + 4:
+        return [], ["return"]
+    return [], []
+
+world_path = []
+for a, b in zip(corners, corners[1:]):
+    for f in np.linspace(0, 1, 8, endpoint=False):
+        x, z = np.array(a) + (np.array(b) - np.array(a)) * f
+        world_path.append((x + 0.1, 0.3, z - 0.05))
+world_path.append((-0.05 + 0.1, 0.3, -0.05 - 0.05))
+
 shots = {}
+eyes = {}
+previews = []  # (frame, blocks in the world, the preview's text) while a preview is on show
 def on_frame(n, eng, renderer):
-    if n == 3 + len(path) - 2:  # mid-stroke: the picture the user sees
+    pv = renderer.preview.shown
+    if pv is not None:
+        previews.append((n, len(eng.blocks()), pv.text))
+        if len(previews) == 2:  # (on the first, the pen's label from before it is still drawn)
+            shots["preview"] = np.asarray(renderer.read_image())
+    if ORBIT:
+        if n in (1, 11):  # before and after the orbit
+            shots["before" if n == 1 else "after"] = np.asarray(renderer.read_image())
+            eyes["before" if n == 1 else "after"] = renderer.camera.eye.tolist()
+    elif n == 3 + len(path) - 2:  # mid-stroke: the picture the user sees
         shots["mid"] = np.asarray(renderer.read_image())
 
 args = types.SimpleNamespace(record=sys.argv[2], save=sys.argv[3], open=None)
-rc = apps.run_desktop(args, max_frames=(A0 + 16) if APPLY else 16 + len(path),
-                      script=script_panel if PANEL else script_apply if APPLY else script, on_frame=on_frame)
-if "mid" in shots:
-    from PIL import Image
-    Image.fromarray(shots["mid"]).save(sys.argv[2] + ".mid.png")
+rc = apps.run_desktop(args, max_frames=(A0 + 16) if APPLY else (O0 + len(world_path) + 14) if ORBIT else 16 + len(path),
+                      script=script_panel if PANEL else script_apply if APPLY else script_orbit if ORBIT else script,
+                      on_frame=on_frame)
+from PIL import Image
+for name, img in shots.items():
+    Image.fromarray(img).save(sys.argv[2] + f".{name}.png")
 eng = args.engine
 out = [{"type": p.block_type, "size": np.ptp(p.footprint, axis=0).tolist(), "top": p.top_y, "id": int(e),
-        "wall": p.appearance.wall} for e, p in eng.blocks()]
-print(json.dumps({"rc": rc, "blocks": out, "frames": eng.session.frame_index + 1}))
+        "wall": p.appearance.wall, "lo": p.footprint.min(axis=0).tolist(), "hi": p.footprint.max(axis=0).tolist()}
+       for e, p in eng.blocks()]
+print(json.dumps({"rc": rc, "blocks": out, "frames": eng.session.frame_index + 1, "eyes": eyes,
+                  "digest": eng.digest(), "previews": previews}))
 eng.close()
 """
 
@@ -132,6 +184,15 @@ def test_desktop_app_draws_with_the_mouse(display, tmp_path):
     from buildingsketch.engine.io.recording import read_recording
 
     assert len(read_recording(rec).frames) == doc["frames"]
+    # between the stroke and Return, the faded preview and its label were on show, and no block
+    # was in the world then
+    assert doc["previews"] and all(blocks == 0 and text == "toybox 0.97" for _, blocks, text in doc["previews"])
+    from PIL import Image
+    from buildingsketch.engine.render.guides import PREVIEW_TEXT_RGBA
+
+    shot = np.asarray(Image.open(f"{rec}.preview.png").convert("RGB")).astype(int)
+    text = np.abs(shot - np.round(np.array(PREVIEW_TEXT_RGBA[:3]) * 255)).max(axis=2) < 40
+    assert text[:760].sum() > 40, "no preview label in the scene"
     # and saved on close: the scene reopens with the block
     from buildingsketch.engine.io.scene import load_scene
     from conftest import toy_generate, toy_template
@@ -214,6 +275,44 @@ def test_apply_on_the_appearance_panel_restyles_and_is_recorded(display, tmp_pat
     assert [f.appearance for f in frames if f.appearance] == [{"wall": "glass"}]
     applied = [f for f in frames if f.press == "apply"]
     assert len(applied) == 1 and applied[0].target == block["id"]
+
+
+def test_orbit_and_zoom_change_the_view_and_a_stroke_after_them_lands_on_the_plane(display, tmp_path):
+    """Right-drag orbits and a scroll notch zooms in the real app loop; the stroke drawn after
+    them (pixels through the app's own orbited camera) makes the block where it was aimed, on the
+    plane; and the recording, which holds no camera, replays to the same digest."""
+    import json
+    import sys
+
+    from PIL import Image
+
+    from buildingsketch.engine.io.recording import read_recording
+    from buildingsketch.engine.io.sketch import replay
+    from buildingsketch.engine.plugin_api import BlockType, Registry
+    from conftest import ToyRecognizer, toy_generate, toy_template
+
+    rec = tmp_path / "orbit.bsrec"
+    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "o.bsscene"),
+                        "orbit"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
+    assert r.returncode == 0, r.stderr[-2000:]
+    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    before, after = (np.asarray(Image.open(f"{rec}.{k}.png").convert("RGB")).astype(int) for k in ("before", "after"))
+    assert (np.abs(before - after).max(axis=2) > 30).mean() > 0.05, "the orbit did not change the picture"
+    eb, ea = np.array(doc["eyes"]["before"]), np.array(doc["eyes"]["after"])
+    assert np.linalg.norm(ea - eb) > 0.2
+    t = np.array([0.0, 0.15, 0.0])
+    assert np.linalg.norm(ea - t) < np.linalg.norm(eb - t) - 0.05  # zoomed in (the scroll notch)
+    (block,) = doc["blocks"]
+    assert block["type"] == "toybox" and block["top"] == pytest.approx(0.3, abs=0.002)
+    assert np.allclose(block["lo"], [0.05, -0.10], atol=0.006) and np.allclose(block["hi"], [0.15, 0.0], atol=0.006)
+    frames = read_recording(rec).frames
+    assert any(m.get("button") == "right" for f in frames for m in f.mouse)  # the raw events are kept
+    reg = Registry([BlockType("toybox", "mass", toy_template, toy_generate, provider="tests", version="1")])
+    res = replay(rec, registry=reg, recognizer=ToyRecognizer())
+    try:
+        assert res.recorded_digest == doc["digest"] == res.engine.digest()
+    finally:
+        res.engine.close()
 
 
 def test_sigterm_saves_and_closes_the_recording(display, tmp_path):

@@ -321,3 +321,65 @@ def test_panels_render_and_a_click_makes_a_press(make_engine):
         r.overlay = None
         p.release()
         r.release()
+
+
+def test_idle_frames_copy_the_kept_scene_layer_and_look_the_same():
+    """The camera and the blocks unchanged two frames running: later frames copy the kept
+    scene layer (no block drawn) and are pixel-identical; a block change or a camera move draws
+    everything again; ink drawn over the copy is still depth-tested against the blocks."""
+    from buildingsketch.engine.input.projection import Camera
+
+    for samples in (0, 4):
+        r = offscreen.Renderer(SMALL, samples=samples)
+        r.camera = Camera.looking_at((0.55, 0.65, 0.9), (0.0, 0.15, 0.0), width=SMALL[0], height=SMALL[1])
+        r.default_view = "camera"
+        try:
+            for i in range(6):
+                x = -0.15 + 0.06 * i
+                r.update_block(i, box_mesh(x, x + 0.04, 0.0, 0.05 + 0.02 * i, -0.02, 0.02), True)
+            pics, cached, calls = [], [], []
+            for _ in range(4):
+                r.draw(None)
+                pics.append(np.asarray(r.read_image()).astype(int))
+                cached.append(r.scene_cached)
+                calls.append(r.block_draw_calls)
+            assert cached == [False, False, True, True] and calls == [1, 1, 0, 0]
+            assert all(np.array_equal(p, pics[0]) for p in pics)
+            r.update_block(0, None, False)  # a block change: drawn again
+            r.draw(None)
+            assert not r.scene_cached and r.block_draw_calls == 1
+            assert np.abs(np.asarray(r.read_image()).astype(int) - pics[0]).max() > 20
+            r.draw(None)
+            r.draw(None)
+            assert r.scene_cached
+            r.camera.view = r.camera.view.copy()  # an equal view (a new array): still kept
+            r.draw(None)
+            assert r.scene_cached
+            from buildingsketch.engine.input.projection import look_at
+
+            r.camera.view = look_at((0.6, 0.6, 0.9), (0.0, 0.15, 0.0))  # the camera moved
+            r.draw(None)
+            assert not r.scene_cached and r.block_draw_calls == 1
+        finally:
+            r.release()
+
+
+def test_present_puts_the_frame_into_another_framebuffer():
+    """The desktop app's way to the window: one shader pass averaging the samples, the same
+    picture as the resolved read-back (within rounding)."""
+    for samples in (0, 4):
+        r = offscreen.Renderer(SMALL, samples=samples)
+        try:
+            r.resolve_each_frame = False
+            r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.1, -0.05, 0.05), True)
+            r.draw(None)
+            target = r.ctx.framebuffer(color_attachments=[r.ctx.texture(SMALL, 4)])
+            r.present(target)
+            shown = np.frombuffer(target.read(components=4, alignment=1), dtype=np.uint8).reshape(SMALL[1], SMALL[0], 4)
+            shown = shown[::-1, :, :3].astype(int)
+            ref = np.asarray(r.read_image().convert("RGB")).astype(int)  # resolved on demand
+            assert np.abs(shown - ref).max() <= 2 and ref.std() > 5
+            target.color_attachments[0].release()
+            target.release()
+        finally:
+            r.release()

@@ -228,17 +228,22 @@ class Panels:
         return (p.x, p.y, p.x + s.x, p.y + s.y)
 
     def _apply_target(self, engine):
+        """(block, type) Apply restyles: the selected block while alive, else the newest alive
+        one (looked up from the newest back, not by listing every block each frame)."""
         if engine is None:
             return None
+        from buildingsketch.components import Primitive
+
         try:
-            blocks = engine.blocks()
-        except Exception:
+            blocks = engine.session.blocks
+            order = [self.selected] if self.selected is not None and self.selected in blocks else []
+            order += reversed(blocks)
+            for e in order:
+                p = engine.try_component(e, Primitive)
+                if p is not None and p.alive:
+                    return e, p.block_type
+        except Exception:  # a closed engine
             return None
-        alive = {e: p.block_type for e, p in blocks}
-        if self.selected in alive:
-            return self.selected, alive[self.selected]
-        if blocks:
-            return blocks[-1][0], blocks[-1][1].block_type
         return None
 
     # -- drawing (the renderer's overlay hook) -------------------------------------------------

@@ -7,7 +7,11 @@ The renderer's own work is measured at a 64x64 viewport, where there is almost n
 setup on the CPU, which grows with the vertices drawn, reported beside it). Without MSAA: on
 llvmpipe multisampled rasterization is per-triangle fill work (5 ms more at 300 blocks, 64x64). The full frame is the same at 1280x720
 with 4x MSAA. Blocks are the cuboid plug-in's, generated through the engine (windows off), and
-the frames are idle: nothing changed, so nothing is uploaded.
+the frames are idle: nothing changed, so nothing is uploaded. Idle frames with the camera still
+copy the renderer's kept scene layer (sky, ground, blocks) instead of drawing every block again;
+the same figures with the camera moving (every block drawn each frame) are reported beside them.
+Then the live preview's cost to the frame loop while drawing, and the whole desktop app's frame
+rate under Xvfb with 10 and 1,000 blocks.
 """
 from __future__ import annotations
 
@@ -48,6 +52,9 @@ def _attach(renderer, eng) -> None:
 
 
 def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int, dict[str, float]]:
+    """Per block count: idle frames (the camera still: after two equal frames the renderer
+    copies its kept scene layer instead of drawing the blocks) and frames with the camera
+    moving (`scene_cache` off: every block drawn every frame, what an orbit costs)."""
     from buildingsketch.engine.render.renderer import Renderer
 
     res: dict[int, dict[str, float]] = {}
@@ -60,6 +67,9 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
             try:
                 _attach(small, eng)
                 cpu, t, py = _frame_times(small, eng, frames)
+                cached = small.scene_cached
+                small.scene_cache = False
+                mcpu, mt, _ = _frame_times(small, eng, frames)
                 calls, verts = small.block_draw_calls, small._pool.end
             finally:
                 small.release()
@@ -67,6 +77,8 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
             try:
                 _attach(big, eng)
                 tf = _frame_times(big, eng, full_frames)[1]
+                big.scene_cache = False
+                mtf = _frame_times(big, eng, full_frames)[1]
             finally:
                 big.release()
         finally:
@@ -74,8 +86,70 @@ def measure(counts=COUNTS, frames: int = 200, full_frames: int = 30) -> dict[int
         res[n] = {"p50": float(np.median(t)), "p99": float(np.percentile(t, 99)), "vertices": verts,
                   "py_p50": float(np.median(py)),
                   "cpu_p50": float(np.median(cpu)), "cpu_p99": float(np.percentile(cpu, 99)),
-                  "full_p50": float(np.median(tf)), "block_draw_calls": calls}
+                  "full_p50": float(np.median(tf)), "block_draw_calls": calls, "cached": bool(cached),
+                  "moving_cpu_p50": float(np.median(mcpu)), "moving_p50": float(np.median(mt)),
+                  "moving_full_p50": float(np.median(mtf))}
     return res
+
+
+def measure_preview(reps: int = 2, hz: float = 60.0) -> dict[str, float]:
+    """The live preview's cost to the frame loop while drawing (engine/render/preview.py): real
+    plug-ins and recognizer, a 64x64 renderer, three 150-sample square outlines drawn at `hz`
+    (paced like the app), with and without the preview, alternating. Its own work per frame
+    (`update_ms`) and the frame times' p50 / p95 both ways (the worker competes for the
+    interpreter and the cores)."""
+    import time as _t
+
+    from buildingsketch.engine.input.synth import SessionScript
+    from buildingsketch.engine.render.preview import BlockPreview
+    from buildingsketch.engine.render.renderer import Renderer
+    from buildingsketch.engine.world import Engine
+
+    def square(cx, y=0.3, half=0.06, n=150):
+        u = np.linspace(0.0, 4.0, n, endpoint=False)
+        c = np.array([(-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1)], dtype=np.float64)
+        xz = c[u.astype(int)] + (c[u.astype(int) + 1] - c[u.astype(int)]) * (u - u.astype(int))[:, None]
+        pts = np.stack([cx + half * xz[:, 0], np.full(n, y), half * xz[:, 1]], axis=1)
+        return np.concatenate([pts, pts[:1]])
+
+    def run(with_preview: bool):
+        eng = Engine()
+        r = Renderer((64, 64), samples=0)
+        r.preview = BlockPreview() if with_preview else None
+        eng.renderer = r
+        sc = SessionScript(hz=hz)
+        for k in range(3):
+            sc.draw(square(0.2 * k - 0.2)).idle(20)
+        ms, upd = [], []
+        nxt = _t.perf_counter()
+        try:
+            for f in sc.frames:
+                t0 = _t.perf_counter()
+                eng.step(f)
+                r.ctx.finish()
+                ms.append((_t.perf_counter() - t0) * 1000.0)
+                if with_preview:
+                    upd.append(r.preview.update_ms)
+                nxt += 1.0 / hz
+                _t.sleep(max(nxt - _t.perf_counter(), 0.0))
+            jobs = r.preview.jobs if with_preview else 0
+        finally:
+            eng.renderer = None
+            eng.close()
+            r.release()
+        return np.array(ms), np.array(upd), jobs
+
+    off, on, upd, jobs = [], [], [], 0
+    for _ in range(reps):
+        off.append(run(False)[0])
+        m, u, j = run(True)
+        on.append(m)
+        upd.append(u)
+        jobs += j
+    off, on, upd = np.concatenate(off), np.concatenate(on), np.concatenate(upd)
+    return {"update_p50": float(np.median(upd)), "update_max": float(upd.max()), "jobs": jobs / reps,
+            "off_p50": float(np.median(off)), "off_p95": float(np.percentile(off, 95)),
+            "on_p50": float(np.median(on)), "on_p95": float(np.percentile(on, 95))}
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -94,11 +168,101 @@ def run(quick: bool = False) -> list[dict]:
                          r["py_p50"], "ms"))
         rows.append(_row(f"draw + finish, 64x64 no MSAA, {n} idle blocks, p50", r["p50"], "ms"))
         rows.append(_row(f"draw + finish, 64x64 no MSAA, {n} idle blocks, p99", r["p99"], "ms"))
-        rows.append(_row(f"vertices drawn per frame, {n} blocks", r["vertices"], "vertices"))
+        rows.append(_row(f"idle frames copy the kept scene layer, {n} blocks", float(r["cached"]), "yes=1"))
+        rows.append(_row(f"camera moving (every block drawn): draw, no finish, 64x64, {n} blocks, p50",
+                         r["moving_cpu_p50"], "ms"))
+        rows.append(_row(f"camera moving: draw + finish, 64x64, {n} blocks, p50", r["moving_p50"], "ms"))
+        rows.append(_row(f"vertices drawn per frame (camera moving), {n} blocks", r["vertices"], "vertices"))
         rows.append(_row(f"full frame 1280x720 4x MSAA, {n} idle blocks, p50", r["full_p50"], "ms"))
-        rows.append(_row(f"block draw calls per frame, {n} blocks", r["block_draw_calls"], "calls", "<= materials"))
+        rows.append(_row(f"full frame 1280x720 4x MSAA, camera moving, {n} blocks, p50", r["moving_full_p50"], "ms"))
+        rows.append(_row(f"block draw calls per frame (camera moving), {n} blocks", r["block_draw_calls"], "calls",
+                         "<= materials"))
     if 10 in res and 1000 in res:
-        rows.append(_row("1000-block / 10-block renderer CPU (p50)", res[1000]["cpu_p50"] / max(res[10]["cpu_p50"], 1e-9),
+        rows.append(_row("1000-block / 10-block renderer CPU, idle (p50)", res[1000]["cpu_p50"] / max(res[10]["cpu_p50"], 1e-9),
                          "x", "<= 1.5"))
-        rows.append(_row("1000-block / 10-block draw + finish (p50)", res[1000]["p50"] / max(res[10]["p50"], 1e-9), "x"))
+        rows.append(_row("1000-block / 10-block draw + finish, idle (p50)", res[1000]["p50"] / max(res[10]["p50"], 1e-9), "x"))
+        rows.append(_row("1000-block / 10-block renderer CPU, camera moving (p50)",
+                         res[1000]["moving_cpu_p50"] / max(res[10]["moving_cpu_p50"], 1e-9), "x"))
+    pv = measure_preview(reps=1 if quick else 2)
+    rows.append(_row("live preview: its own work per frame while drawing (update), p50", pv["update_p50"], "ms"))
+    rows.append(_row("live preview: its own work per frame while drawing (update), max", pv["update_max"], "ms",
+                     "a few ms"))
+    rows.append(_row("live preview: generator jobs per 3 drawn outlines", pv["jobs"], "jobs"))
+    rows.append(_row("frame while drawing, 64x64, without the preview, p50", pv["off_p50"], "ms"))
+    rows.append(_row("frame while drawing, 64x64, with the preview, p50", pv["on_p50"], "ms"))
+    rows.append(_row("frame while drawing, 64x64, without the preview, p95", pv["off_p95"], "ms"))
+    rows.append(_row("frame while drawing, 64x64, with the preview, p95", pv["on_p95"], "ms"))
+    fps = desktop_fps(quick=quick)
+    for n, r in fps.items():
+        if "error" in r:
+            rows.append(_row(f"desktop app under Xvfb, {n} blocks: not measured ({r['error']})", float("nan"), ""))
+            continue
+        rows.append(_row(f"desktop app under Xvfb 1280x800 4x MSAA, {n} blocks, pointer moving: fps (p50 frame)",
+                         r["fps"], "fps", "60" if n == 1000 else ""))
+        rows.append(_row(f"desktop app under Xvfb, {n} blocks, pointer moving: frame p95", r["p95"], "ms"))
     return rows
+
+
+_DESKTOP_FPS = r"""
+import json, sys, time, types
+import numpy as np
+from buildingsketch.engine.apps import desktop as apps
+stamps = []
+def on_frame(k, eng, renderer):
+    stamps.append(time.perf_counter())
+def script(k):  # the pointer wanders over the scene: the cursor and the plane move every frame
+    return [{"type": "move", "x": 640 + 200 * np.sin(k / 15.0), "y": 420 + 80 * np.cos(k / 11.0)}], []
+args = types.SimpleNamespace(record=None, save=None, open=sys.argv[1])
+apps.run_desktop(args, max_frames=int(sys.argv[2]), script=script, on_frame=on_frame)
+args.engine.close()
+dt = np.diff(np.array(stamps)[20:]) * 1000.0
+print(json.dumps({"fps": float(1000.0 / np.median(dt)), "p50": float(np.median(dt)), "p95": float(np.percentile(dt, 95))}))
+"""
+
+
+def desktop_fps(counts=(10, 1000), quick: bool = False) -> dict[int, dict]:
+    """The whole desktop app (engine step, renderer, panels, the copy to the window) in a real
+    window under Xvfb (started here when there is no DISPLAY), with a scene of `n` cuboids and
+    the pointer moving every frame, in a subprocess (a GLX window and EGL contexts must not share
+    a process). Frames per second from the median frame time."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    import time as _t
+
+    from buildingsketch.engine.io.scene import save_scene
+
+    env, xvfb = dict(os.environ), None
+    if not env.get("DISPLAY"):
+        if not shutil.which("Xvfb"):
+            return {n: {"error": "no DISPLAY and no Xvfb"} for n in counts}
+        disp = f":{600 + os.getpid() % 300}"
+        xvfb = subprocess.Popen(["Xvfb", disp, "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _t.sleep(1.0)
+        env["DISPLAY"] = disp
+    out: dict[int, dict] = {}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for n in counts:
+                path = os.path.join(tmp, f"s{n}.bsscene")
+                eng = populated_engine(n)
+                try:
+                    save_scene(eng, path)
+                finally:
+                    eng.close()
+                r = subprocess.run([sys.executable, "-c", _DESKTOP_FPS, path, str(80 if quick else 200)],
+                                   capture_output=True, text=True, env=env, timeout=600)
+                lines = [l for l in r.stdout.splitlines() if l.startswith("{")]
+                if r.returncode != 0 or not lines:
+                    out[n] = {"error": (r.stderr.strip().splitlines() or ["failed"])[-1][:120]}
+                else:
+                    out[n] = json.loads(lines[-1])
+    finally:
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait()
+    return out

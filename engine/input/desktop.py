@@ -20,6 +20,15 @@ v vertical plane, e extruded surface, g geometry, [ ] lower/raise the plane; Ret
 generate, BackSpace/Escape cancel, ctrl+z undo, ctrl+y redo, m move mode, d draw mode, a apply
 the appearance to the selected block: the block last clicked in Move mode (`selected`), else the
 newest one.
+
+`OrbitView` is the desktop camera: right-drag orbits about a target point, middle-drag (or
+shift+right-drag) pans, the scroll wheel zooms towards the point under the pointer, `f` frames
+the blocks and the ink, `home` goes back to the start view. The camera is view state, not model
+state, and it is not recorded: the adapter casts every pixel through the camera of its own tick
+and puts the 3D point it hit into the frame (the synthetic hand), so the engine, and a replay,
+never see a pixel or a camera. What a replay needs to reach the same digest is in the frame
+whatever the view was. The navigation's raw events stay in the frame's `mouse` list with the
+others (the engine ignores all of them).
 """
 from __future__ import annotations
 
@@ -28,7 +37,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from buildingsketch.engine.input.frames import Hand, InputFrame
-from buildingsketch.engine.input.projection import (Camera, ExtrudedSurface, Plane, intersect_plane,
+from buildingsketch.engine.input.projection import (Camera, ExtrudedSurface, Plane, intersect_plane, look_at,
                                                     pixel_ray, ray_meshes, ray_triangles)
 
 KEYMAP = {
@@ -197,12 +206,18 @@ class DesktopInput:
                 press = what  # one panel press per frame; further ones wait for the next key event
         # A frame's hand is sampled where its last event leaves the cursor; a press must be
         # sampled where it happened (a slow frame can hold the press and the drag after it), so
-        # the events after a button-down wait for the next frame.
+        # the events after a button-down wait for the next frame. Likewise a release after
+        # moves: the moves end this frame (the stroke's last points, pinched) and the release
+        # starts the next, or the stroke would lose its end.
         mouse = self._backlog + mouse
         self._backlog = []
         for i, ev in enumerate(mouse):
-            if ev.get("type") == "down" and ev.get("button", "left") == "left" and i + 1 < len(mouse):
+            left = ev.get("button", "left") == "left"
+            if ev.get("type") == "down" and left and i + 1 < len(mouse):
                 self._backlog, mouse = mouse[i + 1:], mouse[:i + 1]
+                break
+            if ev.get("type") == "up" and left and i > 0 and self.down:
+                self._backlog, mouse = mouse[i:], mouse[:i]
                 break
         for ev in mouse:
             self.cursor = (float(ev["x"]), float(ev["y"]))
@@ -228,3 +243,125 @@ class DesktopInput:
             target = self.selected  # None: the input system takes the newest block
         return InputFrame(t=t, hands=hands, press=press, mouse=mouse, keys=keys, appearance=appearance,
                           target=target if press == "apply" else None)
+
+
+HOME_EYE, HOME_TARGET = (0.55, 0.65, 0.9), (0.0, 0.15, 0.0)
+ORBIT_RAD_PER_PX = 0.006  # a 500 px drag turns the view about 170 degrees
+ZOOM_PER_STEP = 0.85  # distance factor per scroll notch
+PITCH_LIMIT = np.radians(88.0)
+DIST_RANGE = (0.03, 30.0)  # metres from the target
+
+
+class OrbitView:
+    """Orbit / pan / zoom of a `Camera` about a target (see the module docstring). It writes
+    `camera.view` in place, so the adapter, the renderer and the panels that share the camera
+    all see the new view on the same tick."""
+
+    def __init__(self, camera: Camera, eye=HOME_EYE, target=HOME_TARGET, fovy: float = 50.0):
+        self.camera = camera
+        self.fovy = float(fovy)
+        self.home = (np.asarray(eye, dtype=np.float64), np.asarray(target, dtype=np.float64))
+        self.drag: str | None = None  # "orbit" | "pan" while a navigation button is held
+        self._button: str | None = None
+        self._last: tuple[float, float] | None = None
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self) -> None:
+        eye, target = self.home
+        self.target = target.copy()
+        d = eye - target
+        self.distance = float(np.linalg.norm(d))
+        self.yaw = float(np.arctan2(d[0], d[2]))
+        self.pitch = float(np.arcsin(d[1] / self.distance))
+        self._apply()
+
+    @property
+    def eye(self) -> np.ndarray:
+        cp = np.cos(self.pitch)
+        return self.target + self.distance * np.array([cp * np.sin(self.yaw), np.sin(self.pitch), cp * np.cos(self.yaw)])
+
+    def _apply(self) -> None:
+        self.camera.view = look_at(self.eye, self.target)
+
+    def _basis(self) -> tuple[np.ndarray, np.ndarray]:
+        inv = np.linalg.inv(self.camera.view)
+        return inv[:3, 0], inv[:3, 1]  # camera right, camera up (world)
+
+    # -- moves ---------------------------------------------------------------------------------
+    def orbit(self, dx: float, dy: float) -> None:
+        """Turn about the target: dragging right turns the scene right, dragging down looks
+        from higher up."""
+        self.yaw -= dx * ORBIT_RAD_PER_PX
+        self.pitch = float(np.clip(self.pitch + dy * ORBIT_RAD_PER_PX, -PITCH_LIMIT, PITCH_LIMIT))
+        self._apply()
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Slide the view so that what is under the pointer stays under it (at the target's depth)."""
+        right, up = self._basis()
+        per_px = 2.0 * self.distance * np.tan(np.radians(self.fovy) / 2.0) / self.camera.height
+        self.target = self.target + (-dx * right + dy * up) * per_px
+        self._apply()
+
+    def zoom(self, steps: float, at=None) -> None:
+        """Scroll `steps` notches (positive: closer), scaling the view about the world point `at`
+        (the point under the pointer) so it stays where it is on the screen."""
+        new = float(np.clip(self.distance * ZOOM_PER_STEP ** float(steps), *DIST_RANGE))
+        k = new / self.distance
+        if at is not None:
+            at = np.asarray(at, dtype=np.float64)
+            self.target = at + (self.target - at) * k
+        self.distance = new
+        self._apply()
+
+    def frame_box(self, lo, hi) -> None:
+        """Look at the box (lo, hi) from the current direction, all of it in view."""
+        lo, hi = np.asarray(lo, dtype=np.float64), np.asarray(hi, dtype=np.float64)
+        self.target = (lo + hi) / 2.0
+        radius = max(float(np.linalg.norm(hi - lo)) / 2.0, 0.03)
+        fov = np.radians(self.fovy)
+        fov_min = min(fov, 2.0 * np.arctan(np.tan(fov / 2.0) * self.camera.width / self.camera.height))
+        self.distance = float(np.clip(radius / np.sin(fov_min / 2.0) * 1.1, *DIST_RANGE))
+        self._apply()
+
+    # -- events ----------------------------------------------------------------------------------
+    def handle(self, mouse: Iterable[dict], keys: Iterable[str] = (), over_panel=None, pen_down: bool = False,
+               pick=None, bounds=None) -> bool:
+        """Apply this tick's navigation: mouse events (`down`/`up` with button right or middle,
+        `shift` for pan; `move`; `scroll` with `dy`) and the keys `f` / `home`. A drag never
+        starts on a panel (`over_panel(x, y)`) or while the pen is down. `pick(x, y)`: the world
+        point under a pixel (zoom towards it); `bounds()`: (lo, hi) to frame, or None. Returns
+        whether the view changed."""
+        changed = False
+        for k in keys:
+            k = str(k).lower()
+            if k == "home":
+                self.reset()
+                changed = True
+            elif k == "f":
+                box = bounds() if bounds is not None else None
+                if box is not None:
+                    self.frame_box(*box)
+                    changed = True
+        for ev in mouse:
+            kind, button = ev.get("type"), ev.get("button", "left")
+            x, y = float(ev.get("x", 0.0)), float(ev.get("y", 0.0))
+            if kind == "down" and button in ("right", "middle") and self.drag is None:
+                if pen_down or (over_panel is not None and over_panel(x, y)):
+                    continue
+                self.drag = "pan" if button == "middle" or ev.get("shift") else "orbit"
+                self._button, self._last = button, (x, y)
+            elif kind == "up" and button == self._button:
+                self.drag = self._button = self._last = None
+            elif kind == "move" and self.drag is not None:
+                dx, dy = x - self._last[0], y - self._last[1]
+                self._last = (x, y)
+                if dx or dy:
+                    (self.orbit if self.drag == "orbit" else self.pan)(dx, dy)
+                    changed = True
+            elif kind == "scroll" and not (over_panel is not None and over_panel(x, y)):
+                steps = float(ev.get("dy", 0.0))
+                if steps:
+                    self.zoom(steps, at=pick(x, y) if pick is not None else None)
+                    changed = True
+        return changed

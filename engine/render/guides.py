@@ -1,5 +1,6 @@
-"""What the renderer draws besides blocks: stroke ink, the drawing plane, the cursor and the Move
-mode handles, as plain unlit coloured triangles (float32 rows: x, y, z, r, g, b, a).
+"""What the renderer draws besides blocks: stroke ink, the drawing plane, the cursor, the Move
+mode handles and text (the VR panel's labels, the live preview's label), as plain unlit coloured
+triangles (float32 rows: x, y, z, r, g, b, a).
 
 Pure geometry from engine state and the app's `Guides` (no GL here), so it is testable without a
 context and never touches simulation state. Strokes become crossed ribbons (two quads per segment,
@@ -27,6 +28,8 @@ LABEL_RGBA = (0.05, 0.07, 0.12, 1.0)
 HOVER_RGBA = (0.98, 0.80, 0.10, 1.0)  # the button under a fingertip about to poke it
 CHOSEN_RGBA = (0.55, 0.78, 0.95, 1.0)  # the wall material and window type now chosen
 HAND_RGBA = (0.95, 0.62, 0.42, 1.0)  # VR fingertips and palms
+PREVIEW_TEXT_RGBA = (0.05, 0.15, 0.55, 1.0)  # the live preview's label ("cuboid 0.87")
+PREVIEW_BACKING_RGBA = (1.0, 1.0, 1.0, 0.85)
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
 
 
@@ -220,21 +223,29 @@ def handle_rows(engine) -> np.ndarray:
     return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
 
 
-# A 3x5 pixel font for the panel labels (rows top to bottom; only the letters the labels use):
-# no text renderer exists, and a label must still read at arm's length.
-_FONT = {"A": ("010", "101", "111", "101", "101"), "C": ("011", "100", "100", "100", "011"),
-         "D": ("110", "101", "101", "101", "110"), "E": ("111", "100", "110", "100", "111"),
-         "G": ("011", "100", "101", "101", "011"), "L": ("100", "100", "100", "100", "111"),
+# A 3x5 pixel font for the panel labels and the preview's label (rows top to bottom): no text
+# renderer exists, and a label must still read at arm's length. Lower case is drawn as upper.
+_FONT = {"A": ("010", "101", "111", "101", "101"), "B": ("110", "101", "110", "101", "110"),
+         "C": ("011", "100", "100", "100", "011"), "D": ("110", "101", "101", "101", "110"),
+         "E": ("111", "100", "110", "100", "111"), "F": ("111", "100", "110", "100", "100"),
+         "G": ("011", "100", "101", "101", "011"), "H": ("101", "101", "111", "101", "101"),
+         "I": ("111", "010", "010", "010", "111"), "J": ("001", "001", "001", "101", "010"),
+         "K": ("101", "101", "110", "101", "101"), "L": ("100", "100", "100", "100", "111"),
          "M": ("101", "111", "111", "101", "101"), "N": ("101", "111", "111", "111", "101"),
-         "O": ("010", "101", "101", "101", "010"), "R": ("110", "101", "110", "101", "101"),
-         "T": ("111", "010", "010", "010", "010"), "U": ("101", "101", "101", "101", "111"),
-         "V": ("101", "101", "101", "101", "010"), "W": ("101", "101", "111", "111", "101"),
-         # for the appearance rows (wall materials, window types, floor-/floor+)
-         "B": ("110", "101", "110", "101", "110"), "F": ("111", "100", "110", "100", "100"),
-         "H": ("101", "101", "111", "101", "101"), "I": ("111", "010", "010", "010", "111"),
-         "K": ("101", "101", "110", "101", "101"), "P": ("110", "101", "110", "100", "100"),
-         "S": ("011", "100", "010", "001", "110"), "Y": ("101", "101", "010", "010", "010"),
-         "+": ("000", "010", "111", "010", "000"), "-": ("000", "000", "111", "000", "000")}
+         "O": ("010", "101", "101", "101", "010"), "P": ("110", "101", "110", "100", "100"),
+         "Q": ("010", "101", "101", "110", "011"), "R": ("110", "101", "110", "101", "101"),
+         "S": ("011", "100", "010", "001", "110"), "T": ("111", "010", "010", "010", "010"),
+         "U": ("101", "101", "101", "101", "111"), "V": ("101", "101", "101", "101", "010"),
+         "W": ("101", "101", "111", "111", "101"), "X": ("101", "101", "010", "101", "101"),
+         "Y": ("101", "101", "010", "010", "010"), "Z": ("111", "001", "010", "100", "111"),
+         "0": ("111", "101", "101", "101", "111"), "1": ("010", "110", "010", "010", "111"),
+         "2": ("110", "001", "010", "100", "111"), "3": ("110", "001", "010", "001", "110"),
+         "4": ("101", "101", "111", "001", "001"), "5": ("111", "100", "110", "001", "110"),
+         "6": ("011", "100", "110", "101", "010"), "7": ("111", "001", "010", "010", "010"),
+         "8": ("010", "101", "010", "101", "010"), "9": ("010", "101", "011", "001", "110"),
+         ".": ("000", "000", "000", "000", "010"), "-": ("000", "000", "111", "000", "000"),
+         ":": ("000", "010", "000", "010", "000"), "_": ("000", "000", "000", "000", "111"),
+         "+": ("000", "010", "111", "010", "000"), "%": ("101", "001", "010", "100", "101")}
 
 
 def _quad(panel, u0, v0, u1, v1, d) -> np.ndarray:
@@ -242,10 +253,11 @@ def _quad(panel, u0, v0, u1, v1, d) -> np.ndarray:
     return np.array([c[0], c[1], c[2], c[0], c[2], c[3]], dtype=np.float32)
 
 
-def _label(panel, text: str, u: float, v: float, width: float, d: float) -> np.ndarray:
-    """Pixel-font quads for `text` centred on (u, v), fitted into `width`."""
+def _label(panel, text: str, u: float, v: float, width: float, d: float, px_max: float = 0.0016) -> np.ndarray:
+    """Pixel-font quads for `text` centred on (u, v), fitted into `width`, font pixels at most
+    `px_max` (metres) wide."""
     text = text.upper()
-    px = min(width / max(4 * len(text) - 1, 1), 0.0016)
+    px = min(width / max(4 * len(text) - 1, 1), px_max)
     u0, v1 = u - px * (4 * len(text) - 1) / 2, v + px * 2.5
     quads = []
     for k, ch in enumerate(text):
@@ -273,6 +285,36 @@ def panel_rows(panel, hover: str | None = None, chosen=()) -> np.ndarray:
         rgba = HOVER_RGBA if name == hover else (CHOSEN_RGBA if name in chosen else BUTTON_RGBA)
         out.append(_rows(_quad(panel, u0, v0, u1, v1, 0.0), rgba))
         out.append(_rows(_label(panel, label(name), (u0 + u1) / 2, (v0 + v1) / 2, (u1 - u0) * 0.85, 0.001), LABEL_RGBA))
+    return np.concatenate(out, axis=0)
+
+
+class Billboard:
+    """A frame facing the viewer at `center` (what `_label` writes on): right and up are the
+    camera's, normal points at it. Same interface as the VR panel's PanelFrame."""
+
+    def __init__(self, center, right, up):
+        self.center = np.asarray(center, dtype=np.float64)
+        self.right = np.asarray(right, dtype=np.float64)
+        self.up = np.asarray(up, dtype=np.float64)
+        self.normal = np.cross(self.right, self.up)
+
+    def world(self, u: float, v: float, d: float = 0.0) -> np.ndarray:
+        return self.center + u * self.right + v * self.up + d * self.normal
+
+
+def text_rows(text: str, anchor, right, up, px: float, rgba=PREVIEW_TEXT_RGBA,
+              backing=PREVIEW_BACKING_RGBA) -> np.ndarray:
+    """`text` in the pixel font on a backing card facing the viewer, its bottom edge centred
+    just above `anchor`; `px` is one font pixel in metres (the renderer picks it so the text
+    is a constant size on screen). Drawn without depth test: the card first, the letters over it."""
+    if not text:
+        return np.zeros((0, 7), dtype=np.float32)
+    b = Billboard(anchor, right, up)
+    w = px * (4 * len(text) - 1)
+    pad = px * 1.5
+    v = pad + 2.5 * px  # the text's centre line, above the anchor
+    out = [_rows(_quad(b, -w / 2 - pad, 0.0, w / 2 + pad, v + 2.5 * px + pad, 0.0), backing),
+           _rows(_label(b, text, 0.0, v, w, 0.0, px_max=px), rgba)]
     return np.concatenate(out, axis=0)
 
 

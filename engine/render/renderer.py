@@ -27,6 +27,7 @@ from buildingsketch.engine.input.projection import look_at, orthographic, perspe
 
 from buildingsketch.engine.mesh import Mesh
 from buildingsketch.engine.palette import BACKGROUND_RGB, GRID_RGB, GROUND_RGB, palette, wall_kind  # noqa: F401
+from buildingsketch.engine.render.preview import PREVIEW_ALPHA, PREVIEW_FADE
 
 DEFAULT_SIZE = (1280, 800)
 GRID_STEP = 0.05  # workspace metres (5 m at 1:100)
@@ -93,6 +94,8 @@ uniform vec3 light_dir;
 uniform float ambient;
 uniform sampler2DShadow shadow_map;
 uniform float shadows;
+uniform float alpha;  // 1 for blocks; the live preview is translucent
+uniform float fade;   // 0 for blocks; the preview's colours are mixed towards white
 in vec3 v_normal;
 in vec3 v_color;
 in vec4 v_light;
@@ -106,7 +109,8 @@ void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     float d = max(dot(n, light_dir), 0.0);
-    f_color = vec4(v_color * (ambient + (1.0 - ambient) * d * lit()), 1.0);
+    vec3 c = v_color * (ambient + (1.0 - ambient) * d * lit());
+    f_color = vec4(mix(c, vec3(1.0), fade), alpha);
 }
 """
 
@@ -190,6 +194,32 @@ _GUIDE_FS = """
 in vec4 v_color;
 out vec4 f_color;
 void main() { f_color = v_color; }
+"""
+
+# present(): the frame into a window, samples averaged in a shader (see Renderer.present)
+_PRESENT_VS = """
+#version 330
+in vec2 in_pos;
+void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
+"""
+
+_PRESENT_MS_FS = """
+#version 330
+uniform sampler2DMS tex;
+out vec4 f_color;
+void main() {
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    vec4 sum = vec4(0.0);
+    for (int i = 0; i < SAMPLES; i++) sum += texelFetch(tex, c, i);
+    f_color = vec4((sum / float(SAMPLES)).rgb, 1.0);
+}
+"""
+
+_PRESENT_FS = """
+#version 330
+uniform sampler2D tex;
+out vec4 f_color;
+void main() { f_color = vec4(texelFetch(tex, ivec2(gl_FragCoord.xy), 0).rgb, 1.0); }
 """
 
 BLOCK_FLOATS = 9  # position, flat face normal, colour
@@ -314,11 +344,15 @@ class Renderer:
         # a texture, not a renderbuffer, so the VR app can hand it to the compositor
         self._resolve = ctx.framebuffer(color_attachments=[ctx.texture(self.size, 4)],
                                         depth_attachment=ctx.depth_renderbuffer(self.size))
-        if self.samples:
-            self._fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, samples=self.samples)],
-                                        depth_attachment=ctx.depth_renderbuffer(self.size, samples=self.samples))
-        else:
-            self._fbo = self._resolve
+        self._fbo = self._framebuffer(self.samples) if self.samples else self._resolve
+        self.resolve_each_frame = True  # draw() ends by resolving into _resolve (see present)
+        self._resolved = False
+        self._present = None  # (program, vbo, vao) of present(), made on first use
+        self.scene_cache = True  # keep the scene layer while the view and the blocks stay (see draw)
+        self.scene_cached = False  # whether the last frame copied it instead of drawing the blocks
+        self._scene_fbo = None  # made on first use
+        self._scene_key = None
+        self._last_scene_key = None
         self._bboxes: dict[int, np.ndarray] = {}  # entity -> bbox (2, 3)
         self._bounds = None  # cached scene bounds, dropped on any block change
         self._ink = StrokeInk()
@@ -332,6 +366,12 @@ class Renderer:
         self.default_view = "three_quarter"
         self.guides = None  # render_guides.Guides: drawing plane and cursor (set by an app)
         self.overlay = None  # callable(renderer) drawing 2D on top (the desktop panels)
+        self.preview = None  # a preview.BlockPreview: drawn faded with its label (the desktop app)
+        self._preview_vbo = None
+        self._preview_vao = None
+        self._preview_version = None  # the Shown.version in the preview buffer
+        self._preview_vertices = 0
+        self._view = None  # the last frame's view matrix (the preview label faces it)
 
     # -- the render system's interface ----------------------------------------------------
     def update_block(self, entity: int, mesh: Mesh | None, alive: bool, wall: str = "brick") -> None:
@@ -391,13 +431,8 @@ class Renderer:
         ctx.enable(ctx.DEPTH_TEST)
         ctx.disable(ctx.CULL_FACE)
         ctx.disable(ctx.BLEND)
-        ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
         mvp_bytes = mvp.T.astype(np.float32).tobytes()  # GL wants column-major
-
-        quad = np.array([[cx - h, y, cz - h], [cx + h, y, cz - h], [cx + h, y, cz + h],
-                         [cx - h, y, cz - h], [cx + h, y, cz + h], [cx - h, y, cz + h]], dtype=np.float32)
-        self._ground_vbo.write(quad.tobytes())
-        gp = self._ground_prog
+        gp, bp = self._ground_prog, self._block_prog
         gp["mvp"].write(mvp_bytes)
         gp["light_mvp"].write(light_bytes)
         gp["step"].value = GRID_STEP
@@ -408,20 +443,42 @@ class Renderer:
         gp["fade_dist"].value = max(float(np.linalg.norm(np.asarray(eye) - centre)) * 2.5, 0.3)
         gp["shadows"].value = 1.0 if use_shadows else 0.0
         gp["shadow_map"].value = 0
-        self._render(self._ground_vao, ctx.TRIANGLES, 6)
-
-        bp = self._block_prog
         bp["mvp"].write(mvp_bytes)
         bp["light_mvp"].write(light_bytes)
         bp["light_dir"].value = tuple(float(x) for x in light)
         bp["ambient"].value = 0.4
+        bp["alpha"].value, bp["fade"].value = 1.0, 0.0
         bp["shadows"].value = 1.0 if use_shadows else 0.0
         bp["shadow_map"].value = 0
-        # generated meshes are checked closed, consistently wound and outward (engine/validity.py),
-        # so back faces are never seen: culling them halves the triangles the driver sets up
-        ctx.enable(ctx.CULL_FACE)
-        self._render(self._pool.vaos[0], ctx.TRIANGLES, self._pool.end, block=True)
-        ctx.disable(ctx.CULL_FACE)
+        # The scene layer (sky, ground, blocks: colour and depth) depends only on the blocks and
+        # the view. Seen unchanged two frames running (the camera is still), it is kept and
+        # later frames copy it instead of drawing every block again, so an idle frame costs
+        # the same with 1,000 blocks as with 10; a moving camera never pays for the copy.
+        scene_key = (self._version, mvp_bytes, light_bytes, use_shadows, float(h), float(cx), float(cz),
+                     tuple(float(v) for v in eye))
+        self.scene_cached = self.scene_cache and scene_key == self._scene_key
+        if self.scene_cached:
+            ctx.copy_framebuffer(self._fbo, self._scene_fbo)
+            self._fbo.use()
+        else:
+            ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
+            quad = np.array([[cx - h, y, cz - h], [cx + h, y, cz - h], [cx + h, y, cz + h],
+                             [cx - h, y, cz - h], [cx + h, y, cz + h], [cx - h, y, cz + h]], dtype=np.float32)
+            self._ground_vbo.write(quad.tobytes())
+            self._render(self._ground_vao, ctx.TRIANGLES, 6)
+            # generated meshes are checked closed, consistently wound and outward
+            # (engine/validity.py), so back faces are never seen: culling them halves the
+            # triangles the driver sets up
+            ctx.enable(ctx.CULL_FACE)
+            self._render(self._pool.vaos[0], ctx.TRIANGLES, self._pool.end, block=True)
+            ctx.disable(ctx.CULL_FACE)
+            if self.scene_cache and scene_key == self._last_scene_key:
+                if self._scene_fbo is None:
+                    self._scene_fbo = self._framebuffer(self.samples)
+                ctx.copy_framebuffer(self._scene_fbo, self._fbo)
+                self._scene_key = scene_key
+                self._fbo.use()
+            self._last_scene_key = scene_key
 
         # ink, handles and cursor (opaque), then the drawing plane (translucent, no depth write)
         fill, solid = guide_rows(self.guides)
@@ -435,16 +492,116 @@ class Renderer:
         if len(fill):
             ctx.enable(ctx.BLEND)
             ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
-            ctx.depth_mask = False
+            self._fbo.depth_mask = False  # (a framebuffer's setting: moderngl's context has none)
             self._draw_guides(fill)
-            ctx.depth_mask = True
+            self._fbo.depth_mask = True
             ctx.disable(ctx.BLEND)
+        shown = getattr(self.preview, "shown", None)
+        if shown is not None:
+            self._draw_preview(shown, mvp)
         if self.overlay is not None:
             self.overlay(self)
-        if self._fbo is not self._resolve:
-            ctx.copy_framebuffer(self._resolve, self._fbo)
+        self._resolved = False
+        if self.resolve_each_frame:
+            self._resolve_now()
         self.frames += 1
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
+
+    def _framebuffer(self, samples: int):
+        """A colour texture (multisampled: `present` averages its samples in a shader) and a
+        depth buffer of this size."""
+        ctx = self.ctx
+        return ctx.framebuffer(color_attachments=[ctx.texture(self.size, 4, samples=samples)],
+                               depth_attachment=ctx.depth_renderbuffer(self.size, samples=samples))
+
+    def _resolve_now(self) -> None:
+        if self._fbo is not self._resolve:
+            self.ctx.copy_framebuffer(self._resolve, self._fbo)
+        self._resolved = True
+
+    def present(self, target) -> None:
+        """Put the last frame into `target` (a window's framebuffer, the size of this one) with
+        one full-screen shader pass that averages the samples. On Mesa llvmpipe under Xvfb that
+        is about a third of the cost of the blit resolve plus a copy to the window (the window's
+        pixel format takes the blit's slow path). An app that presents this way sets
+        `resolve_each_frame = False`; `read_image` then resolves on demand."""
+        ctx = self.ctx
+        if self._present is None:
+            ms = bool(self.samples)
+            fs = _PRESENT_MS_FS.replace("SAMPLES", str(self.samples)) if ms else _PRESENT_FS
+            prog = ctx.program(vertex_shader=_PRESENT_VS, fragment_shader=fs)
+            vbo = ctx.buffer(np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32).tobytes())
+            self._present = (prog, vbo, ctx.vertex_array(prog, [(vbo, "2f", "in_pos")]))
+        prog, _, vao = self._present
+        target.use()
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.disable(ctx.BLEND)
+        self._fbo.color_attachments[0].use(location=1)
+        prog["tex"].value = 1
+        vao.render(ctx.TRIANGLES, vertices=3)
+        ctx.enable(ctx.DEPTH_TEST)
+
+    def _draw_preview(self, shown, mvp: np.ndarray) -> None:
+        """The live preview: the block faded and translucent (a depth-only pass first, so only
+        its nearest surface is blended, once), then its label on a card above it, on top of
+        everything (the label must read even where a block stands in front)."""
+        from buildingsketch.engine.render.guides import text_rows
+
+        ctx = self.ctx
+        if self._preview_version != shown.version:
+            data = block_vertex_data(shown.mesh, shown.wall) if len(shown.mesh.faces) else np.zeros((0, BLOCK_FLOATS), np.float32)
+            raw = data.tobytes()
+            if self._preview_vbo is None:
+                self._preview_vbo = ctx.buffer(reserve=max(len(raw), 1 << 16), dynamic=True)
+                self._preview_vao = ctx.vertex_array(self._block_prog, [(self._preview_vbo, "3f 3f 3f", "in_pos", "in_normal", "in_color")])
+            elif len(raw) > self._preview_vbo.size:
+                self._preview_vbo.orphan(len(raw) * 2)
+            if raw:
+                self._preview_vbo.write(raw)
+            self._preview_vertices, self._preview_version = len(data), shown.version
+        bp = self._block_prog
+        if self._preview_vertices:
+            ctx.enable(ctx.CULL_FACE)
+            ctx.enable(ctx.BLEND)
+            # depth only: blending (0, 1) keeps every colour (moderngl's colour mask is not
+            # applied to a texture-backed framebuffer here)
+            ctx.blend_func = ctx.ZERO, ctx.ONE
+            self._render(self._preview_vao, ctx.TRIANGLES, self._preview_vertices)
+            ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+            ctx.depth_func = "<="
+            self._fbo.depth_mask = False
+            bp["alpha"].value, bp["fade"].value = PREVIEW_ALPHA, PREVIEW_FADE
+            self._render(self._preview_vao, ctx.TRIANGLES, self._preview_vertices)
+            bp["alpha"].value, bp["fade"].value = 1.0, 0.0
+            self._fbo.depth_mask = True
+            ctx.depth_func = "<"
+            ctx.disable(ctx.BLEND)
+            ctx.disable(ctx.CULL_FACE)
+        # the label: a constant size on screen, whatever the distance (3 screen pixels a font pixel)
+        anchor = shown.anchor()
+        inv = np.linalg.inv(self._view) if self._view is not None else np.eye(4)
+        right, up = inv[:3, 0], inv[:3, 1]
+        a = mvp @ np.append(anchor, 1.0)
+        b = mvp @ np.append(anchor + up * 0.01, 1.0)
+        if a[3] <= 1e-9 or b[3] <= 1e-9:
+            return  # behind the eye
+        dy = abs(b[1] / b[3] - a[1] / a[3]) * 0.5 * self.size[1]  # screen pixels per centimetre
+        m_per_px = 0.01 / max(dy, 1e-6)
+        # lift the card clear of the block's top (its far corners are higher on the screen than
+        # the anchor) so it never hides the ink and the pen there: 6 px above the highest corner
+        lo, hi = shown.mesh.bbox()
+        corners = np.array([[x, hi[1], z, 1.0] for x in (lo[0], hi[0]) for z in (lo[2], hi[2])]) @ mvp.T
+        ys = corners[:, 1] / np.where(corners[:, 3] > 1e-9, corners[:, 3], np.nan)
+        if np.isfinite(ys).any():
+            lift = (np.nanmax(ys) - a[1] / a[3]) * 0.5 * self.size[1] + 6.0
+            anchor = anchor + up * max(lift, 0.0) * m_per_px
+        rows = text_rows(shown.text, anchor, right, up, 3.0 * m_per_px)
+        ctx.disable(ctx.DEPTH_TEST)
+        ctx.enable(ctx.BLEND)
+        ctx.blend_func = ctx.SRC_ALPHA, ctx.ONE_MINUS_SRC_ALPHA
+        self._draw_guides(rows)
+        ctx.disable(ctx.BLEND)
+        ctx.enable(ctx.DEPTH_TEST)
 
     def _draw_guides(self, rows: np.ndarray) -> None:
         if not len(rows):
@@ -469,6 +626,8 @@ class Renderer:
         """The last frame as an opaque RGBA Pillow image, top row first."""
         from PIL import Image
 
+        if not self._resolved:
+            self._resolve_now()
         w, h = self.size
         raw = self._resolve.read(components=4, alignment=1)
         img = np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 4)[::-1].copy()  # GL rows are bottom-up
@@ -483,10 +642,21 @@ class Renderer:
 
     def release(self) -> None:
         self._pool.release()
+        if self._preview_vbo is not None:
+            self._preview_vao.release()
+            self._preview_vbo.release()
+        if self._present is not None:
+            for obj in self._present[::-1]:
+                obj.release()
+        close = getattr(self.preview, "close", None)
+        if close is not None:
+            close()
         for obj in (self._ground_vao, self._ground_vbo, self._guide_vao, self._guide_vbo, self._block_prog,
                     self._ground_prog, self._guide_prog, self._depth_prog, self._shadow_fbo, self._shadow_tex):
             obj.release()
         fbos = {id(self._fbo): self._fbo, id(self._resolve): self._resolve}
+        if self._scene_fbo is not None:
+            fbos[id(self._scene_fbo)] = self._scene_fbo
         for fbo in fbos.values():
             for att in list(fbo.color_attachments) + [fbo.depth_attachment]:
                 if att is not None:
@@ -518,6 +688,7 @@ class Renderer:
             lo, hi = self.bounds()
             centre = (lo + hi) / 2.0
             eye = self.camera.eye
+            self._view = self.camera.view
             return self.camera.proj @ self.camera.view, light, max(2.0, float(np.abs(eye).max()) * 3), centre, eye
         lo, hi = self.bounds()
         centre = (lo + hi) / 2.0
@@ -542,6 +713,7 @@ class Renderer:
             proj = perspective(np.degrees(fovy), aspect, near, dist + ground_half * 2.0)
         else:
             raise ValueError(f"unknown view {view!r} (three_quarter or top)")
+        self._view = viewm
         return proj @ viewm, light, ground_half, centre, eye
 
 
