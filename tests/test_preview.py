@@ -102,10 +102,28 @@ def _img(a):
 
 
 @needs_gl
-def test_the_preview_follows_the_live_prediction_while_drawing_and_costs_the_frame_loop_little(make_engine):
+def test_the_preview_follows_the_live_prediction_and_never_waits_for_its_worker(make_engine):
     """Mid-stroke the label is the session's live prediction (an open stroke is 'toyboom', which
-    no plug-in provides: no preview); the worker never holds up a frame."""
-    eng = make_engine()
+    no plug-in provides: no preview). A generator that takes as long as it likes never holds up a
+    frame: frames go on while its job runs, and the block shows on the first frame after it ends."""
+    import threading
+
+    from buildingsketch.engine.plugin_api import BlockType, Registry
+
+    from conftest import ToyRecognizer, toy_generate, toy_template
+
+    gate, started = threading.Event(), threading.Event()
+
+    def slow_generate(ctx):
+        started.set()
+        gate.wait(30)
+        return toy_generate(ctx)
+
+    from buildingsketch.engine.config import Config
+    from buildingsketch.engine.world import Engine
+
+    reg = Registry([BlockType("toybox", "mass", toy_template, slow_generate, provider="tests", version="1")])
+    eng = Engine(Config(strict=True), registry=reg, recognizer=ToyRecognizer())
     r = offscreen.Renderer((64, 64), samples=0)
     r.preview = BlockPreview(interval=0.0)
     eng.renderer = r
@@ -115,12 +133,10 @@ def test_the_preview_follows_the_live_prediction_while_drawing_and_costs_the_fra
         sc.frame([sc._hand(pts[0], sc.open_gap)])
         for p in pts[:30]:  # half the square: open
             sc.frame([sc._hand(p, sc.pinch_gap)])
-        costs = []
         for f in sc.frames:
             eng.step(f)
-            costs.append(r.preview.update_ms)
-        assert eng.session.live_prediction.label == "toyboom" and r.preview.shown is None
-        # finish the loop and let go: the finished stroke is recognized and previewed
+        assert eng.session.live_prediction.label == "toyboom" and r.preview.shown is None and r.preview.jobs == 0
+        # finish the loop and let go: the finished stroke is recognized and its job starts
         more = SessionScript()
         more.t = sc.t
         for p in pts[30:]:
@@ -128,21 +144,26 @@ def test_the_preview_follows_the_live_prediction_while_drawing_and_costs_the_fra
         more.idle(3)
         for f in more.frames:
             eng.step(f)
-            costs.append(r.preview.update_ms)
-        deadline = time.monotonic() + 10
+        assert started.wait(30) and r.preview.jobs >= 1
         idle = SessionScript()
         idle.t = more.t
-        while r.preview.shown is None and time.monotonic() < deadline:
-            idle.idle(1)
-            eng.step(idle.frames[-1])
-            costs.append(r.preview.update_ms)
-            time.sleep(0.005)
-        assert r.preview.shown is not None and r.preview.shown.label == "toybox"
-        assert r.preview.jobs >= 1 and eng.blocks() == []
-        assert np.median(costs) < 1.0 and max(costs) < 20.0, costs  # milliseconds on the frame loop
+        idle.idle(20)
+        for f in idle.frames[:10]:  # the generator is still running: the frames go on without it
+            eng.step(f)
+        # (had a frame waited for the worker, it would still be waiting: the gate is shut)
+        assert r.preview.shown is None and r.preview._job is not None and not r.preview._job[1].done()
+        gate.set()
+        for f in idle.frames[10:]:
+            if r.preview.shown is not None:
+                break
+            time.sleep(0.05)  # let the worker finish; the next frame takes its result
+            eng.step(f)
+        assert r.preview.shown is not None and r.preview.shown.label == "toybox" and eng.blocks() == []
     finally:
+        gate.set()
         eng.renderer = None
         r.release()
+        eng.close()
 
 
 def test_label_text_faces_the_viewer_and_sits_above_its_anchor():
