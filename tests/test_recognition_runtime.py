@@ -145,3 +145,61 @@ def test_segment_degenerate(rec, pts):
 def test_segment_wrong_shape(rec):
     with pytest.raises(ValueError):
         rec.segment(np.zeros((10, 2)))
+
+
+def test_short_corner_runs_are_dropped():
+    from buildingsketch.engine.recognition.runtime import drop_short_corners
+
+    lab = np.array([1] * 40 + [0] * 2 + [1] * 40 + [0] * 6 + [2] * 40 + [0] * 1, np.int8)
+    out = drop_short_corners(lab)
+    # the 2- and 1-point corner flickers go to their neighbour's kind, the 6-point corner stays
+    assert (out[40:42] == 1).all() and (out[82:88] == 0).all() and out[-1] == 2
+    assert (drop_short_corners(np.zeros(2, np.int8)) == 1).all()  # nothing but noise
+
+
+def test_outline_is_the_widest_high_stroke_not_a_short_high_downward_stroke():
+    """A large outline tilted 12 degrees, with a short downward stroke from its high side: that
+    stroke's mean height is above the outline's, but the outline features and the downward
+    check must read the loop as the outline."""
+    from buildingsketch.engine.recognition import features as F
+    from buildingsketch.engine.recognition import geometry as G
+    from buildingsketch.engine.recognition.runtime import _not_downward
+
+    th = np.linspace(0, 2 * np.pi, 300)
+    x, z = 0.25 * np.cos(th), 0.18 * np.sin(th)
+    loop = np.stack([x, 0.3 + np.tan(np.radians(12)) * x, z], 1)
+    hi = loop[int(np.argmax(loop[:, 1]))]
+    down = np.stack([np.full(20, hi[0]), np.linspace(hi[1], hi[1] - 0.02, 20), np.full(20, hi[2])], 1)
+    st = [loop, down]
+    assert down[:, 1].mean() > loop[:, 1].mean()
+    keep = {}
+    F.classifier_features(st, None, keep)
+    assert np.ptp(keep["top"][:, 0]) > 0.4  # the loop, not the 2 cm stroke
+    assert G.top_stroke(st) is loop
+    geo = G.outline_features(st, keep["top"])
+    assert geo[G.GEO_NAMES.index("gap")] < 0.05
+    assert _not_downward(st) is None
+    # flat strokes only: a long tilted downward stroke wider than a small outline is not it
+    assert F.outline_index([0.5, 0.3], [0.01, 0.4], [0.05, 0.02]) == 1
+    assert F.outline_index([0.3, 0.2], [0.05, 0.1], [0.01, 0.4]) == 0
+    assert F.outline_index([0.5, 0.3], [0.01, 0.02], [0.3, 0.4]) == 0  # none flat: the highest
+
+
+def test_fast_helpers_match_numpy():
+    from buildingsketch.engine.recognition import features as F
+    from buildingsketch.engine.recognition import geometry as G
+
+    rng = np.random.default_rng(4)
+    for n in (1, 2, 7, 8, 301):
+        d = rng.random(n)
+        assert F._median(d) == float(np.median(d))
+    p = np.cumsum(rng.normal(size=(57, 3)), axis=0)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0, s[-1], G.RING + 1)
+    ref = np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
+    assert np.array_equal(G._resample(np.ascontiguousarray(p.T)), ref.T)
+    m = rng.normal(size=(3, 3))
+    w, v = G._eigh(m @ m.T)
+    w2, v2 = np.linalg.eigh(m @ m.T)
+    assert np.array_equal(w, w2) and np.array_equal(v, v2)

@@ -207,6 +207,19 @@ def _uniform(X, sizes, starts, ends, sid):
     return out, cnt, nst, nst + cnt - 1, nsid
 
 
+def outline_index(mean_height, width, height) -> int:
+    """Which stroke is a mass's top outline: the highest (by mean height) of the flat strokes
+    (horizontal extent >= vertical extent; all strokes where none is flat). Not simply the
+    highest: a short downward stroke from the high side of a tilted outline sits higher on
+    average than the outline itself; and not the widest: a long tilted downward stroke can be
+    wider than a small outline."""
+    mean_height = np.asarray(mean_height, np.float64)
+    flat = np.asarray(width, np.float64) >= np.asarray(height, np.float64)
+    if not flat.any():
+        return int(np.argmax(mean_height))
+    return int(np.argmax(np.where(flat, mean_height, -np.inf)))
+
+
 def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None = None) -> np.ndarray | None:
     """(T, CLS_FEATURES) float32 for cleaned strokes, or None when there is nothing to
     recognise (no points, no extent, too many strokes). (Written for few numpy calls: this is
@@ -231,8 +244,12 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     X, sizes, starts, ends, sid = _declutter(X, ext, sizes, starts, ends, sid)
     X, sizes, starts, ends, sid = _uniform(X, sizes, starts, ends, sid)
     N = X.shape[1]
-    if keep is not None:  # the highest stroke, decluttered and resampled, for geometry.py
-        k = int(np.argmax(np.add.reduceat(X[1], starts) / sizes)) if n > 1 else 0
+    if keep is not None:  # a mass's outline, decluttered and resampled, for geometry.py
+        if n > 1:
+            ext = [np.maximum.reduceat(X[i], starts) - np.minimum.reduceat(X[i], starts) for i in range(3)]
+            k = outline_index(np.add.reduceat(X[1], starts) / sizes, np.maximum(ext[0], ext[2]), ext[1])
+        else:
+            k = 0
         keep["top"] = X[:, starts[k]:ends[k] + 1].T
     # light smoothing against jitter: 5-point moving average within each stroke (about 2% of
     # the drawing's path length, whatever the input's sampling)

@@ -104,6 +104,31 @@ def run_majority(prob: np.ndarray) -> np.ndarray:
     return lab
 
 
+SEG_MIN_CORNER = (3, 0.02)  # corner runs shorter than max(3 points, 2% of the stroke) are noise
+
+
+def drop_short_corners(labels: np.ndarray, min_corner: tuple = SEG_MIN_CORNER) -> np.ndarray:
+    """Corner runs shorter than max(min_corner[0], min_corner[1] x N) points are noise (a
+    flicker of the corner class at a stroke's ends or on a bumpy side, where a real corner
+    spans ~2.5% of the perimeter on either side): they take the label of the neighbouring
+    line / curve run (the left one where both exist). Chosen on tuning seeds of the
+    segmentation generator, not the benchmark's: outlines with every facade segment right
+    0.72 -> 0.77."""
+    lab = labels.copy()
+    n = len(lab)
+    lim = max(int(min_corner[0]), int(min_corner[1] * n))
+    change = np.flatnonzero(np.diff(lab)) + 1
+    starts = np.concatenate([[0], change])
+    ends = np.concatenate([change, [n]])
+    for a, b in zip(starts, ends):
+        if lab[a] != 0 or b - a >= lim:
+            continue
+        left = lab[a - 1] if a > 0 else 0
+        right = lab[b] if b < n else 0
+        lab[a:b] = left if left != 0 else (right if right != 0 else 1)
+    return lab
+
+
 def clean_runs(labels: np.ndarray, min_run: int = 3) -> np.ndarray:
     """BuildingSketch §4.2 noise removal: line/curve runs shorter than `min_run` points take the
     label of their longer neighbouring run (corner runs are kept)."""
@@ -338,13 +363,11 @@ class Recognizer:
             out[ok] = straw.segment(q)
             return out
         idx = F.seg_subsample(len(q))
-        x = F.segment_features(q[idx])[None]
-        logits = self._seg.run(None, {"x": x, "mask": np.ones((1, len(idx)), np.float32)})[0][0]
+        prob = self._seg_probs(q[idx])
         if clean:
-            e = np.exp(logits - logits.max(axis=1, keepdims=True))
-            lab = clean_runs(run_majority(e / e.sum(axis=1, keepdims=True)))
+            lab = clean_runs(drop_short_corners(run_majority(prob)))
         else:
-            lab = np.argmax(logits, axis=1).astype(np.int8)
+            lab = np.argmax(prob, axis=1).astype(np.int8)
         if len(idx) < len(q):
             pos = np.searchsorted(idx, np.arange(len(q)))
             pos = np.clip(pos, 0, len(idx) - 1)
@@ -353,6 +376,13 @@ class Recognizer:
             lab = lab[nearer]
         out[ok] = lab
         return out
+
+    def _seg_probs(self, q: np.ndarray) -> np.ndarray:
+        """Per-point class probabilities (N, 3) from the segmenter for one stroke."""
+        x = F.segment_features(q)[None]
+        logits = self._seg.run(None, {"x": x, "mask": np.ones((1, len(q)), np.float32)})[0][0]
+        e = np.exp(logits - logits.max(axis=1, keepdims=True))
+        return e / e.sum(axis=1, keepdims=True)
 
     def model_hashes(self) -> dict[str, str]:
         if not hasattr(self, "_hashes"):
@@ -383,16 +413,17 @@ def _reversals(s: np.ndarray) -> int:
 
 
 def _not_downward(st) -> str | None:
-    """Why the strokes besides a mass's outline (the highest) are not its downward strokes, or
-    None if they are: each must run mostly down (the stroke language: vertical or tilted up to
-    ~15 degrees) and start near the outline."""
+    """Why the strokes besides a mass's outline (features.outline_index) are not its downward
+    strokes, or None if they are: each must run mostly down (the stroke language: vertical or
+    tilted up to ~15 degrees) and start near the outline."""
     st = [s for s in st if len(s) >= 2]
     if len(st) < 2:
         return None
     rows = [np.ascontiguousarray(s.T) for s in st]  # coordinate rows: fast reductions
-    k = int(np.argmax([float(r[1].mean()) for r in rows]))
-    top = st[k]
     ext = [r.max(axis=1) - r.min(axis=1) for r in rows]
+    k = F.outline_index([float(r[1].mean()) for r in rows], [max(e[0], e[2]) for e in ext],
+                        [e[1] for e in ext])
+    top = st[k]
     size = float(max(ext[k][0], ext[k][2]))
     sub = top[:: max(1, len(top) // 64)]
     for i, s in enumerate(st):
