@@ -225,12 +225,21 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     f[[7, 24]] = dev.max(axis=1)
     f[20] = float(np.log(ax[1] / max(ax[0], 1e-12)))
     area = abs(A)
-    hull = shapely.convex_hull(shapely.linestrings(ring.T))  # (the hull of the ring's points)
-    rr = shapely.minimum_rotated_rectangle(hull)
+    # k-corner fits (below) start the ring at its sharpest turn: Douglas-Peucker keeps the first
+    # point, which must not add a corner in the middle of a side
+    turn4 = _turning(x, y, 4)
+    rot = (_AR + int(np.argmax(turn4))) % RING
+    x, y, turn4 = x[rot], y[rot], turn4[rot]
+    closed = np.empty((RING + 1, 2))
+    closed[:-1, 0], closed[:-1, 1] = x, y
+    closed[-1] = closed[0]
+    line = shapely.linestrings(closed)
+    hull = shapely.convex_hull(line)  # (the hull of the ring's points)
     ha = shapely.area(hull)
+    f[19] = area / max(ha, 1e-18)
+    rr = shapely.minimum_rotated_rectangle(hull)
     # (the rectangle holds the hull; GEOS can return a degenerate one for a thin triangle)
     f[4] = min(area / max(shapely.area(rr), ha, 1e-18), 1.0)
-    f[19] = area / max(ha, 1e-18)
     rb = shapely.get_coordinates(rr)[:4]
     if len(rb) == 4:  # largest distance to the rectangle's boundary, in the rectangle's frame
         E = rb[[1, 3]] - rb[0]  # the rectangle's sides (rows)
@@ -241,16 +250,6 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
         f[5] = float(np.minimum(dx, dy).max()) / diam
     else:
         f[5] = 1.0
-    # k-corner fits: the smallest Douglas-Peucker tolerance that leaves <= k corners (the ring
-    # starts at its sharpest turn: Douglas-Peucker keeps the first point, which must not add a
-    # corner in the middle of a side)
-    turn4 = _turning(x, y, 4)
-    rot = (_AR + int(np.argmax(turn4))) % RING
-    x, y, turn4 = x[rot], y[rot], turn4[rot]
-    closed = np.empty((RING + 1, 2))
-    closed[:-1, 0], closed[:-1, 1] = x, y
-    closed[-1] = closed[0]
-    line = shapely.linestrings(closed)
     simp = shapely.simplify(np.full(len(_DP_TOLS), line, dtype=object), _DP_TOLS * diam, preserve_topology=False)
     counts = _corner_counts(simp)
     ok = counts[None, :] <= _DP_K[:, None]  # (k, tolerance)
