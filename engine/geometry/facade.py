@@ -1,23 +1,29 @@
-"""A small CGA-like facade split grammar for building masses, evaluated with manifold3d CSG.
+"""A small CGA-like facade split grammar for building masses, built directly as one mesh.
 
-    Mass      -> Body  (prism between the base and top outlines, vertical or tilted facades)
-    Body      -> Floor*          split along y by the floor height (count = round(H / fh))
+    Mass      -> Sections*       along y: a plinth (blocks on the ground), a wall section per
+                                 floor (count = round(H / fh)), a cornice at every floor line,
+                                 a crowning cornice at the roof line
+    Section   -> ring of quads   between two copies of the outline (a band: the outline offset
+                                 by mitred edge offsets, joined by horizontal rings of quads)
     Facade    -> Tile*           each facade run (edges between corners > 25 deg) split by the
                                  window spacing (count = floor(L / ws), at least 1 if it fits)
-    Tile      -> Window | Door   window: a recess cut by CSG (batch subtract), glass at its back,
-                                 frame-coloured reveals, a sill below (unioned);
-                                 door: the ground-floor tile facing +z (towards the default viewer),
-                                 only for blocks standing on the ground
-    window 'rect'   rectangular recesses     'arched'  rectangle + half disc (convex hull)
-           'ribbon' one continuous strip per floor around the whole mass (band minus inset core)
-           'none'   no openings at all (no door either)
+    Tile      -> Window | Door   a stamp in the facade plane: raised frame, reveal, recessed
+                                 glass (or door leaf), a sill under a window; the wall strip of
+                                 its facade and floor is triangulated around the stamp's border
+                                 door: the ground-floor tile facing +z (towards the default
+                                 viewer), only for blocks standing on the ground
+    window 'rect'   rectangular windows      'arched'  rectangle + half disc
+           'ribbon' one continuous glass strip per floor around the whole mass (an inset band)
+           'none'   the plain prism (no details, no door)
     wall 'glass'    curtain wall: every facade face is glass, frame-coloured grooves at the floor
-                    lines, no punched windows (the window style is ignored)
+                    lines, raised mullions, no punched windows (the window style is ignored)
     wall brick/concrete/stucco/wood change recess depth and sills (table `WALLS`).
 
-All sizes are real metres divided by the model scale (workspace metres). The result is one
-watertight manifold Mesh; if the openings cannot be cut validly the plain body is returned and
-`info['openings_fallback']` says why.
+No boolean is involved: every border vertex is shared between neighbouring pieces, so the mesh
+is closed and 2-manifold by construction (the engine checks every generator's mesh once,
+engine/validity.py; nothing here checks it again). Openings on curved runs get their own flat
+facet (the outline is cut at the ends of the opening's span). All sizes are real metres divided
+by the model scale (workspace metres); docs/generation.md has the sizes and the rules.
 """
 from __future__ import annotations
 
@@ -29,7 +35,6 @@ from buildingsketch.engine.geometry import csg
 from buildingsketch.engine.geometry import polygon as pg
 from buildingsketch.engine.mesh import Mesh
 
-M = csg.M
 
 # real-world metres
 WALLS = {
