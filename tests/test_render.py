@@ -383,3 +383,45 @@ def test_present_puts_the_frame_into_another_framebuffer():
             target.release()
         finally:
             r.release()
+
+
+def test_move_handles_are_rebuilt_only_when_blocks_or_the_grab_change(make_engine, monkeypatch):
+    """Move mode at rest draws the handles from their own buffer (and then from the kept scene
+    layer); they are built again only when a block changes or a handle is grabbed."""
+    import esper
+
+    from buildingsketch.components import Widget
+    from buildingsketch.engine.render import guides
+    from buildingsketch.engine.render.guides import GRABBED_RGBA, MOVE_HANDLE_RGBA
+
+    eng = make_engine(generation_worker=False)
+    run_entries(eng, [{"strokes": [square(-0.1, 0.0, 0.15, 0.04)]}, {"strokes": [square(0.1, 0.0, 0.2, 0.04)]}])
+    calls = []
+    real = guides.handle_rows
+    monkeypatch.setattr(guides, "handle_rows", lambda *a, **k: calls.append(1) or real(*a, **k))
+    r = offscreen.Renderer(SMALL, samples=0)
+    r.camera, r.default_view = _camera(), "camera"
+    try:
+        eng.session.mode = "move"
+        for _ in range(4):
+            r.draw(eng)
+        assert len(calls) == 1 and r.scene_cached
+        assert _ink_mask(r.read_image(), MOVE_HANDLE_RGBA, 30).sum() > 6
+        # a grabbed handle: built again, drawn white
+        with eng.active():
+            w = next(w for _, w in esper.get_component(Widget) if w.kind == "move")
+        w.grabbed = True
+        r.draw(eng)
+        assert len(calls) == 2 and _ink_mask(r.read_image(), GRABBED_RGBA, 10).sum() > 3
+        w.grabbed = False  # back as before the grab: the layer kept then is the picture again
+        r.draw(eng)
+        assert len(calls) == 2 and r.scene_cached and _ink_mask(r.read_image(), GRABBED_RGBA, 10).sum() == 0
+        (e, p), _ = eng.blocks()
+        from buildingsketch.components import Transform
+        from buildingsketch.engine.placement import placed_mesh
+
+        r.update_block(e, placed_mesh(p, eng.component(e, Transform)), True)  # a block changed
+        r.draw(eng)
+        assert len(calls) == 3
+    finally:
+        r.release()

@@ -192,35 +192,62 @@ def selection_rows(engine, block: int | None) -> np.ndarray:
     return _rows(ribbon(loop, width=0.004), SELECTED_RGBA)
 
 
-def handle_rows(engine) -> np.ndarray:
-    """Move mode: a move handle (top centre) and a rotate ring (first footprint corner) per alive
-    block, where the widget system grabs them; a grabbed handle is drawn white."""
+def grabbed_handles(engine) -> tuple:
+    """(block, kind) of the handles grabbed now, sorted (empty outside Move mode)."""
     if engine is None:
-        return np.zeros((0, 7), dtype=np.float32)
-    from buildingsketch.components import Transform, Widget
+        return ()
+    from buildingsketch.components import Widget
+
+    try:
+        if engine.session.mode != "move":
+            return ()
+        with engine.active():
+            import esper
+
+            return tuple(sorted((w.target, w.kind) for _, w in esper.get_component(Widget) if w.grabbed))
+    except Exception:  # a closed engine
+        return ()
+
+
+_MOVE_SHAPE = marker((0.0, 0.0, 0.0), 0.012)  # the move handle, about its centre
+_ROTATE_SHAPE = np.concatenate([ring((0.0, 0.0, 0.0), 0.015), marker((0.0, 0.0, 0.0), 0.006)])
+
+
+def handle_rows(engine, grabbed: tuple | None = None) -> np.ndarray:
+    """Move mode: a move handle (top centre) and a rotate ring (first footprint corner) per alive
+    block, where the widget system grabs them; a grabbed handle is drawn white. One shape per
+    kind, moved to every block at once (numpy), so 1,000 blocks cost a few milliseconds."""
+    empty = np.zeros((0, 7), dtype=np.float32)
+    if engine is None:
+        return empty
+    from buildingsketch.components import Transform
     from buildingsketch.engine.placement import placed_footprint, placed_levels
 
     try:
         if engine.session.mode != "move":
-            return np.zeros((0, 7), dtype=np.float32)
-        with engine.active():
-            import esper
-
-            grabbed = {(w.target, w.kind) for _, w in esper.get_component(Widget) if w.grabbed}
-            out = []
-            for e, p in engine.blocks():
-                tr = engine.component(e, Transform)
-                fp = placed_footprint(p, tr)
-                top = placed_levels(p, tr)[1]
-                c = fp.mean(axis=0)
-                mv = np.array([c[0], top, c[1]])
-                rc = np.array([fp[0][0], top, fp[0][1]])
-                out.append(_rows(marker(mv, 0.012), GRABBED_RGBA if (e, "move") in grabbed else MOVE_HANDLE_RGBA))
-                col = GRABBED_RGBA if (e, "rotate") in grabbed else ROTATE_HANDLE_RGBA
-                out.append(_rows(np.concatenate([ring(rc, 0.015), marker(rc, 0.006)]), col))
+            return empty
+        held = set(grabbed_handles(engine) if grabbed is None else grabbed)
+        ids, mv, rc = [], [], []
+        for e, p in engine.blocks():
+            tr = engine.component(e, Transform)
+            fp = placed_footprint(p, tr)
+            top = placed_levels(p, tr)[1]
+            c = fp.mean(axis=0)
+            ids.append(e)
+            mv.append((c[0], top, c[1]))
+            rc.append((fp[0][0], top, fp[0][1]))
     except Exception:  # a closed engine: no handles
-        return np.zeros((0, 7), dtype=np.float32)
-    return np.concatenate(out, axis=0) if out else np.zeros((0, 7), dtype=np.float32)
+        return empty
+    if not ids:
+        return empty
+
+    def placed(shape, at, kind, rgba):
+        pts = (np.asarray(at, dtype=np.float32)[:, None, :] + shape[None]).reshape(-1, 3)
+        col = np.array([GRABBED_RGBA if (e, kind) in held else rgba for e in ids], dtype=np.float32)
+        return np.concatenate([pts, np.repeat(col, len(shape), axis=0)], axis=1)
+
+    return np.concatenate([placed(_MOVE_SHAPE, mv, "move", MOVE_HANDLE_RGBA),
+                           placed(_ROTATE_SHAPE, rc, "rotate", ROTATE_HANDLE_RGBA)], axis=0)
 
 
 # A 3x5 pixel font for the panel labels and the preview's label (rows top to bottom): no text

@@ -372,6 +372,9 @@ class Renderer:
         self._preview_version = None  # the Shown.version in the preview buffer
         self._preview_vertices = 0
         self._view = None  # the last frame's view matrix (the preview label faces it)
+        self._handles_vbo = self._handles_vao = None  # Move mode's handles (see _draw_handles)
+        self._handles_key = None
+        self._handles_count = 0
 
     # -- the render system's interface ----------------------------------------------------
     def update_block(self, entity: int, mesh: Mesh | None, alive: bool, wall: str = "brick") -> None:
@@ -399,7 +402,7 @@ class Renderer:
             self.block_draw_calls += 1
 
     def draw(self, engine=None, view: str | None = None) -> None:
-        from buildingsketch.engine.render.guides import guide_rows, handle_rows, selection_rows
+        from buildingsketch.engine.render.guides import grabbed_handles, guide_rows, selection_rows
 
         t0 = time.perf_counter()
         self.draw_calls = self.block_draw_calls = 0
@@ -454,8 +457,12 @@ class Renderer:
         # the view. Seen unchanged two frames running (the camera is still), it is kept and
         # later frames copy it instead of drawing every block again, so an idle frame costs
         # the same with 1,000 blocks as with 10; a moving camera never pays for the copy.
+        # Move mode's handles change only with the blocks and what is grabbed: part of the layer
+        handles_key = None
+        if engine is not None and getattr(engine.session, "mode", None) == "move":
+            handles_key = (self._version, grabbed_handles(engine))
         scene_key = (self._version, mvp_bytes, light_bytes, use_shadows, float(h), float(cx), float(cz),
-                     tuple(float(v) for v in eye))
+                     tuple(float(v) for v in eye), handles_key)
         self.scene_cached = self.scene_cache and scene_key == self._scene_key
         if self.scene_cached:
             ctx.copy_framebuffer(self._fbo, self._scene_fbo)
@@ -472,6 +479,8 @@ class Renderer:
             ctx.enable(ctx.CULL_FACE)
             self._render(self._pool.vaos[0], ctx.TRIANGLES, self._pool.end, block=True)
             ctx.disable(ctx.CULL_FACE)
+            if handles_key is not None:
+                self._draw_handles(engine, handles_key, mvp_bytes)
             if self.scene_cache and scene_key == self._last_scene_key:
                 if self._scene_fbo is None:
                     self._scene_fbo = self._framebuffer(self.samples)
@@ -483,9 +492,9 @@ class Renderer:
         # ink, handles and cursor (opaque), then the drawing plane (translucent, no depth write)
         fill, solid = guide_rows(self.guides)
         ink = self._ink.rows(engine)
-        handles = handle_rows(engine)
+        handles = np.zeros((0, 7), dtype=np.float32)
         if self.guides is not None and self.guides.selected is not None:
-            handles = np.concatenate([handles, selection_rows(engine, self.guides.selected)], axis=0)
+            handles = selection_rows(engine, self.guides.selected)
         self._guide_prog["mvp"].write(mvp_bytes)
         opaque = np.concatenate([ink, handles, solid], axis=0)
         self._draw_guides(opaque)
@@ -506,6 +515,27 @@ class Renderer:
             self._resolve_now()
         self.frames += 1
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
+
+    def _draw_handles(self, engine, key, mvp_bytes: bytes) -> None:
+        """Move mode's handles, from their own buffer, rebuilt and uploaded only when the blocks
+        or the grabbed handle change (1,000 blocks' handles are 336,000 vertices)."""
+        from buildingsketch.engine.render.guides import handle_rows
+
+        ctx = self.ctx
+        if key != self._handles_key:
+            rows = handle_rows(engine, grabbed=key[1])
+            data = np.ascontiguousarray(rows, dtype=np.float32).tobytes()
+            if self._handles_vbo is None:
+                self._handles_vbo = ctx.buffer(reserve=max(len(data), 1 << 16), dynamic=True)
+                self._handles_vao = ctx.vertex_array(self._guide_prog, [(self._handles_vbo, "3f 4f", "in_pos", "in_color")])
+            elif len(data) > self._handles_vbo.size:
+                self._handles_vbo.orphan(len(data) * 2)
+            if data:
+                self._handles_vbo.write(data)
+            self._handles_count, self._handles_key = len(rows), key
+        if self._handles_count:
+            self._guide_prog["mvp"].write(mvp_bytes)
+            self._render(self._handles_vao, ctx.TRIANGLES, self._handles_count)
 
     def _framebuffer(self, samples: int):
         """A colour texture (multisampled: `present` averages its samples in a shader) and a
@@ -648,6 +678,9 @@ class Renderer:
         if self._present is not None:
             for obj in self._present[::-1]:
                 obj.release()
+        if self._handles_vbo is not None:
+            self._handles_vao.release()
+            self._handles_vbo.release()
         close = getattr(self.preview, "close", None)
         if close is not None:
             close()
