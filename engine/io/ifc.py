@@ -67,7 +67,7 @@ def require_ifcopenshell():
     """The ifcopenshell module, or IfcUnavailable with MISSING."""
     try:
         import ifcopenshell
-        import ifcopenshell.api  # noqa: F401
+        import ifcopenshell.guid  # noqa: F401
     except ImportError:
         raise IfcUnavailable(MISSING) from None
     return ifcopenshell
@@ -358,19 +358,14 @@ def _placed(mesh: Mesh, p, tr) -> Mesh:
 
 
 class _Writer:
-    """Builds one ifcopenshell file; entity creation in bulk (the api's per-call bookkeeping
-    would dominate a 100-block scene), the api for the project set-up."""
+    """Builds one ifcopenshell file with plain entity creation (ifcopenshell.api's per-call
+    bookkeeping would dominate a 100-block scene)."""
 
     def __init__(self, scale: float, seed: str):
-        ifcopenshell = require_ifcopenshell()
-        import ifcopenshell.api.root
-        import ifcopenshell.guid
-
-        self.ios = ifcopenshell
-        self.api = ifcopenshell.api
+        self.ios = require_ifcopenshell()
         self.scale = float(scale)
         self.seed = seed
-        self.f = ifcopenshell.file(schema="IFC4")
+        self.f = self.ios.file(schema="IFC4")
         self.styles: dict[str, object] = {}
         self.materials: dict[str, object] = {}
         self.by_material: dict[str, list] = {}
