@@ -246,8 +246,8 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     N = X.shape[1]
     if keep is not None:  # a mass's outline, decluttered and resampled, for geometry.py
         if n > 1:
-            ext = [np.maximum.reduceat(X[i], starts) - np.minimum.reduceat(X[i], starts) for i in range(3)]
-            k = outline_index(np.add.reduceat(X[1], starts) / sizes, np.maximum(ext[0], ext[2]), ext[1])
+            box = [np.maximum.reduceat(X[i], starts) - np.minimum.reduceat(X[i], starts) for i in range(3)]
+            k = outline_index(np.add.reduceat(X[1], starts) / sizes, np.maximum(box[0], box[2]), box[1])
         else:
             k = 0
         keep["top"] = X[:, starts[k]:ends[k] + 1].T
