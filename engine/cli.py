@@ -191,7 +191,8 @@ def cmd_export(args) -> int:
 
 def _facade_engine(src: str):
     """(engine, block id as that input's report.json names it -> entity) of a scene or a
-    replayed recording. A loaded scene numbers its entities anew, so its saved ids are mapped."""
+    replayed recording. A loaded scene keeps its saved ids (engine/io/scene.py) unless an id is
+    out of reach; the map covers both."""
     if src.endswith(".bsscene"):
         import msgpack
 

@@ -38,6 +38,41 @@ def test_scene_round_trip(make_engine, toy_registry, tmp_path):
         from buildingsketch.components import Hierarchy
 
         assert loaded.component(b[1][0], Hierarchy).parent == b[0][0]
+        # the loaded world has the ids it was saved with (report.json, export node names and
+        # ids inside params keep naming the same blocks), strokes included
+        assert [e for e, _ in a] == [e for e, _ in b]
+        assert sorted(e for e, _ in eng.strokes(states=("done", "consumed"))) == sorted(
+            e for e, _ in loaded.strokes(states=("done", "consumed")))
+        assert loaded.session.pending_strokes == eng.session.pending_strokes
+        assert loaded.digest() == eng.digest()
+    finally:
+        loaded.close()
+
+
+def test_scene_ids_beyond_the_gap_limit_are_mapped(make_engine, toy_registry, tmp_path):
+    """A hostile or huge id is not reached by creating entities up to it: it gets a new id,
+    and references to it follow."""
+    import msgpack
+
+    from buildingsketch.engine.io import scene as scene_mod
+
+    eng = built(make_engine)
+    doc = msgpack.unpackb(scene_bytes(eng), raw=False)
+    eng.close()
+    old = doc["blocks"][0]["id"]
+    big = 1 << 40
+    for d in doc["blocks"]:
+        d["id"] = big if d["id"] == old else d["id"]
+        d["parent"] = big if d["parent"] == old else d["parent"]
+        d["tree"] = big if d["tree"] == old else d["tree"]
+    path = tmp_path / "big.bsscene"
+    path.write_bytes(msgpack.packb(doc))
+    loaded = load_scene(path, registry=toy_registry, recognizer=ToyRecognizer())
+    try:
+        from buildingsketch.components import Hierarchy
+
+        (first, _), (second, _) = loaded.blocks()
+        assert first < scene_mod.MAX_ID_GAP * 2 and loaded.component(second, Hierarchy).parent == first
     finally:
         loaded.close()
 

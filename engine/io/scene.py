@@ -187,11 +187,31 @@ def _build(doc: dict, config, registry, recognizer):
     return eng
 
 
+MAX_ID_GAP = 200_000  # ids skipped to give a loaded entity its saved id; beyond, a new id
+
+
+def _entities_at(saved: list[int]) -> dict[int, int]:
+    """An entity for each saved id, created in ascending id order and, while the world's counter
+    is not past it, with that very id (the ids between are created and deleted at once): so a
+    loaded world has the ids it was saved with, and what names blocks by id (report.json, export
+    node names, a stairs block's `attached_to` in its params) stays right. Only a world already
+    past an id (or a gap over MAX_ID_GAP) gets a new one, mapped."""
+    out: dict[int, int] = {}
+    for want in sorted(set(saved)):
+        e = esper.create_entity()
+        while e < want and want - e <= MAX_ID_GAP:
+            esper.delete_entity(e, immediate=True)
+            e = esper.create_entity()
+        out[want] = e
+    return out
+
+
 def _fill(eng, doc: dict) -> None:
     s = eng.session
-    ids: dict[int, int] = {}  # saved stroke id -> entity
-    bids: dict[int, int] = {}  # saved block id -> entity (kept apart: a block is never a stroke)
     with eng.active():
+        at = _entities_at([int(d["id"]) for d in doc.get("strokes", [])] + [int(d["id"]) for d in doc.get("blocks", [])])
+        ids: dict[int, int] = {}  # saved stroke id -> entity
+        bids: dict[int, int] = {}  # saved block id -> entity (kept apart: a block is never a stroke)
         for d in sorted(doc.get("strokes", []), key=lambda d: d["order"]):
             what = f"stroke {d['id']}"
             points = _unarr(d["points"], f"{what} points", 2, 3, "f")
@@ -201,7 +221,8 @@ def _fill(eng, doc: dict) -> None:
             st = Stroke(points, times, hand=str(d["hand"]), state=str(d["state"]),
                         raw=_unarr(d["raw"], f"{what} raw points", 2, 3, "f"), closed=bool(d["closed"]),
                         order=int(d["order"]), rejected=bool(d.get("rejected", False)))
-            ids[int(d["id"])] = esper.create_entity(st)
+            ids[int(d["id"])] = e = at[int(d["id"])]
+            esper.add_component(e, st)
             s.stroke_counter = max(s.stroke_counter, st.order)
         for d in doc.get("blocks", []):
             mesh = _mesh(d, f"block {d['id']} mesh")
@@ -217,8 +238,9 @@ def _fill(eng, doc: dict) -> None:
                                     [[float(u), float(v)] for u, v in o["outline"]], str(o.get("source", "sketch")),
                                     int(o.get("entry", 0)), [[int(f), str(k)] for f, k in o.get("replaces", [])])
                                for o in d.get("openings", [])])
-            e = esper.create_entity(p, tr, Hierarchy(), cut)
-            bids[int(d["id"])] = e
+            bids[int(d["id"])] = e = at[int(d["id"])]
+            for c in (p, tr, Hierarchy(), cut):
+                esper.add_component(e, c)
             s.blocks.append(e)
         for d in doc.get("blocks", []):
             hi = esper.component_for_entity(bids[int(d["id"])], Hierarchy)
