@@ -84,6 +84,9 @@ def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a hea
         eng.close()
         glfw.terminate()
         raise CLIError(f"VR could not start: {error_text(e)}") from None
+    from buildingsketch.engine.render.preview import BlockPreview
+
+    renderer.preview = BlockPreview()  # the faded block the ink looks like, as on the desktop
     eng.renderer = renderer
     vr_in.drawing_hand = eng.config.drawing_hand  # the other hand holds the panel
     if getattr(args, "record", None):
@@ -116,6 +119,7 @@ def _vr_loop(args, eng, vr_in, openvr) -> int:  # pragma: no cover - needs a hea
         vr_in.stop()
         end_session(eng, args)
         eng.close()
+        renderer.release()  # and the preview's worker
         glfw.terminate()
     return 0
 
