@@ -451,12 +451,26 @@ def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Distinct rows of a float32 array (first-seen order) and the index of each row's copy:
     planar walls repeat one normal at every vertex, so `vn` lines shrink to a few per block."""
     a = np.ascontiguousarray(a, dtype=np.float32)
-    keys = a.view(np.dtype((np.void, a.dtype.itemsize * a.shape[1]))).ravel()
-    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
-    order = np.argsort(first, kind="stable")  # number them in order of first use
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return a[first[order]], rank[inverse.ravel()]
+    if not len(a):
+        return a, np.zeros(0, dtype=np.int64)
+    # rows as bits (as a void view would compare them), packed into two uint64 words: sorting
+    # those is several times faster than numpy's sort of a void dtype
+    bits = np.zeros((len(a), 4), dtype=np.uint32)
+    bits[:, :a.shape[1]] = a.view(np.uint32)
+    k = bits.view(np.uint64)  # (N, 2)
+    order = np.lexsort((k[:, 1], k[:, 0]))  # stable: within equal rows, first use first
+    ks = k[order]
+    new = np.empty(len(a), dtype=bool)
+    new[0] = True
+    new[1:] = (ks[1:] != ks[:-1]).any(axis=1)
+    group = np.cumsum(new) - 1
+    first = order[new]  # each distinct row's first use
+    inverse = np.empty(len(a), dtype=np.int64)
+    inverse[order] = group
+    by_use = np.argsort(first, kind="stable")  # number them in order of first use
+    rank = np.empty_like(by_use)
+    rank[by_use] = np.arange(len(by_use))
+    return a[first[by_use]], rank[inverse]
 
 
 def meshes_to_obj_text(items: Iterable, scale: float = 1.0, mtllib: str = "model.mtl",
