@@ -111,9 +111,9 @@ def drop_short_corners(labels: np.ndarray, min_corner: tuple = SEG_MIN_CORNER) -
     """Corner runs shorter than max(min_corner[0], min_corner[1] x N) points are noise (a
     flicker of the corner class at a stroke's ends or on a bumpy side, where a real corner
     spans ~2.5% of the perimeter on either side): they take the label of the neighbouring
-    line / curve run (the left one where both exist). Chosen on tuning seeds of the
+    line / curve run (the left one where both exist). (Chosen on tuning seeds of the
     segmentation generator, not the benchmark's: outlines with every facade segment right
-    0.72 -> 0.77."""
+    0.72 -> 0.77 with the 24-epoch segmenter)."""
     lab = labels.copy()
     n = len(lab)
     lim = max(int(min_corner[0]), int(min_corner[1] * n))
