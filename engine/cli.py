@@ -119,7 +119,7 @@ def cmd_replay(args, expect_digest: bool = False) -> int:
 def cmd_demo(args) -> int:
     path = demo_session_path()
     if not os.path.exists(path):
-        raise CLIError(f"{path}: bundled demo session is missing (run scripts/make_demo_session.py)")
+        raise CLIError(f"{path}: bundled demo session is missing (run scripts/record_demo_desktop.py)")
     args.file, args.render = path, True
     print(f"replaying bundled session {os.path.basename(path)} headless")
     return cmd_replay(args, expect_digest=True)  # the bundled demo must match on any machine

@@ -1,12 +1,12 @@
-"""Synthesize the bundled demo session (assets/sessions/demo.bsrec).
+"""Synthesize a hand-tracked session of the demo street (tests use `script`).
 
-Until a real session is recorded in the desktop or VR app, the demo is synthesized: a scripted
-hand (engine/input/synth.py) draws strokes from the built-in plug-ins' own stroke templates,
-placed into a small street and given a tracker's 1.5 mm jitter, and presses Generate after each
+The bundled demo (assets/sessions/demo.bsrec) is recorded through the desktop app by
+scripts/record_demo_desktop.py. This one is the mid-air counterpart: a scripted hand
+(engine/input/synth.py) draws strokes from the built-in plug-ins' own stroke templates, placed
+into the same small street and given a tracker's 1.5 mm jitter, and presses Generate after each
 block. The engine records it exactly as it records a live session, footer digest included.
-Re-run it whenever the models in assets/models change (the recording names their hashes).
 
-    python scripts/make_demo_session.py [--out assets/sessions/demo.bsrec]
+    python scripts/make_demo_session.py [--out hand_demo.bsrec]
 """
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def script(rng) -> SessionScript:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="assets/sessions/demo.bsrec")
+    ap.add_argument("--out", default="hand_demo.bsrec")
     args = ap.parse_args(argv)
     sc = script(np.random.default_rng(2026))
     eng = Engine(Config(seed=7))

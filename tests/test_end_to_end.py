@@ -24,7 +24,7 @@ def test_the_shipped_demo_replays_to_the_digest_stored_in_it():
     assert rec.footer["blocks"] == 7 and len(rec.footer["digest"]) == 64
     res = replay(path)
     try:
-        assert [w for w in res.warnings if "model" in w] == [], "demo session is stale: run scripts/make_demo_session.py"
+        assert [w for w in res.warnings if "model" in w] == [], "demo session is stale: run scripts/record_demo_desktop.py"
         assert len(res.engine.blocks()) == rec.footer["blocks"]
         assert res.engine.session.rejected == [] and res.engine.session.plugin_errors == []
         assert res.failures(expect_digest=True) == []
