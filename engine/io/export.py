@@ -255,10 +255,28 @@ def clear_cache() -> None:
         _PARTS_CACHED_FACES = 0
 
 
+def face_adjacency(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs of faces sharing an edge (E, 2), that edge's two vertex ids (E, 2)), for edges
+    that exactly two faces share (as trimesh.graph.face_adjacency; numpy only, so an export
+    does not import trimesh)."""
+    f = np.asarray(f, dtype=np.int64)
+    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = e[:, 0] * (int(f.max()) + 1) + e[:, 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    n = len(ks)
+    eq = ks[1:] == ks[:-1]  # eq[i]: sorted edge i and i + 1 are the same edge
+    two = eq.copy()  # ... and no third: neither i - 1 nor i + 2 is the same edge
+    two[1:] &= ~eq[:-1]
+    two[:-1] &= ~eq[1:]
+    i = order[:n - 1][two]
+    j = order[1:][two]
+    return np.stack([i // 3, j // 3], axis=1), e[i]
+
+
 def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[Part]:
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
-    from trimesh.graph import face_adjacency
 
     if not len(mesh.faces):
         return []
@@ -280,7 +298,7 @@ def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[
     ang = np.arccos(np.clip(cosang, -1.0, 1.0))  # (F, 3)
     # a smooth edge (same material, angle below the crease) joins the two faces' corners at
     # each of its ends; the corners' connected components are the smooth groups
-    adj, edges = face_adjacency(faces=f, return_edges=True)
+    adj, edges = face_adjacency(f)
     fa, fb = adj[:, 0], adj[:, 1]
     smooth = ((np.einsum("ij,ij->i", fn[fa], fn[fb]) > np.cos(np.radians(crease_deg)))
               & (mats[fa] == mats[fb]) & (ln[fa] > 0) & (ln[fb] > 0))
