@@ -14,7 +14,7 @@ import esper
 
 from buildingsketch.components import Primitive, Transform
 from buildingsketch.engine.palette import wall_kind
-from buildingsketch.engine.placement import placed_mesh
+from buildingsketch.engine.placement import pivot
 from buildingsketch.systems import System
 
 
@@ -34,7 +34,7 @@ class RenderSystem(System):
             preview.update(self.engine)
         for e in changed:
             p = esper.component_for_entity(e, Primitive)
-            r.update_block(e, placed_mesh(p, esper.component_for_entity(e, Transform)), p.alive,
-                           wall=wall_kind(p.appearance))
+            tr = esper.component_for_entity(e, Transform)
+            r.update_block(e, p.mesh, p.alive, wall=wall_kind(p.appearance), pose=(tr.translation, tr.yaw, pivot(p)))
             p.dirty = False
         r.draw(self.engine)

@@ -226,15 +226,31 @@ BLOCK_FLOATS = 9  # position, flat face normal, colour
 SHADOW_SIZE = 2048
 
 
-def block_vertex_data(mesh: Mesh, wall: str = "brick") -> np.ndarray:
-    """Interleaved float32 (3F, 9): position, flat face normal, material colour (walls by `wall`).
-    Colours are baked in so that every block, whatever its appearance, draws in one call."""
-    from buildingsketch.engine.io.export import flat_split
+def block_vertex_data(mesh: Mesh, wall: str = "brick", pose=None) -> np.ndarray:
+    """Interleaved float32 (3F, 9): position, normal, material colour (walls by `wall`). Normals
+    are the exporters' (export.prepare_parts): smooth over curved surfaces (a cylinder, a dome),
+    flat on planar faces. Colours are baked in so that every block, whatever its appearance,
+    draws in one call. `pose` = (translation, yaw, pivot) places an unplaced mesh: the smoothing
+    is memoized by the mesh's content, so a block being dragged re-uses it and only the
+    placement is redone each frame."""
+    from buildingsketch.engine.io.export import prepare_parts
 
-    pos, nrm = flat_split(mesh)
+    parts = prepare_parts(mesh)
+    if not parts:
+        return np.zeros((0, BLOCK_FLOATS), dtype=np.float32)
     pal = np.asarray(palette(wall), dtype=np.float32)[:, :3]
-    col = np.repeat(pal[mesh.materials.astype(np.intp)], 3, axis=0)
-    return np.ascontiguousarray(np.concatenate([pos, nrm, col], axis=1), dtype=np.float32)
+    pos = np.concatenate([p.positions[p.indices.reshape(-1)] for p in parts]).astype(np.float64)
+    nrm = np.concatenate([p.normals[p.indices.reshape(-1)] for p in parts]).astype(np.float64)
+    col = np.concatenate([np.repeat(pal[p.material][None, :], 3 * len(p.indices), axis=0) for p in parts])
+    if pose is not None:
+        translation, yaw, pivot = pose
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])  # as Mesh.transformed, on rows
+        pv = np.asarray(pivot, dtype=np.float64)
+        pos = (pos - pv) @ rot + pv + np.asarray(translation, dtype=np.float64)
+        nrm = nrm @ rot
+    return np.ascontiguousarray(np.concatenate([pos.astype(np.float32), nrm.astype(np.float32), col], axis=1),
+                                dtype=np.float32)
 
 
 class _BlockPool:
@@ -377,7 +393,9 @@ class Renderer:
         self._handles_count = 0
 
     # -- the render system's interface ----------------------------------------------------
-    def update_block(self, entity: int, mesh: Mesh | None, alive: bool, wall: str = "brick") -> None:
+    def update_block(self, entity: int, mesh: Mesh | None, alive: bool, wall: str = "brick", pose=None) -> None:
+        """`mesh` placed, or unplaced with `pose` = (translation, yaw, pivot) (the render system's
+        way: the smoothed vertex data of a moved block is then re-used, only re-placed)."""
         e = int(entity)
         self._pool.drop(e)
         self._bboxes.pop(e, None)
@@ -385,9 +403,9 @@ class Renderer:
         self._version += 1
         if not alive or mesh is None or not len(mesh.faces):
             return
-        data = block_vertex_data(mesh, wall)
+        data = block_vertex_data(mesh, wall, pose)
         self._pool.put(e, data)
-        self._bboxes[e] = mesh.bbox().astype(np.float64)
+        self._bboxes[e] = np.stack([data[:, :3].min(axis=0), data[:, :3].max(axis=0)]).astype(np.float64)
         self.uploads += 1
 
     def _render(self, vao, mode, vertices: int, block: bool = False, first: int = 0) -> None:
