@@ -83,7 +83,9 @@ void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
     v_normal = in_normal;
     v_color = in_color;
-    v_light = light_mvp * vec4(in_pos, 1.0);
+    // normal offset: look the shadow map up a little off the surface, so recessed glass and
+    // other faces at a grazing angle to the sun do not shadow themselves (acne)
+    v_light = light_mvp * vec4(in_pos + in_normal * 0.0006, 1.0);
 }
 """
 
