@@ -17,6 +17,12 @@ def pivot(p: Primitive) -> np.ndarray:
     return np.array([c[0], 0.0, c[1]])
 
 
+def pose(p: Primitive, tr: Transform) -> tuple:
+    """(translation, yaw, pivot): how `placed_mesh` places the generated mesh (the renderer
+    places its memoized vertex data the same way)."""
+    return tr.translation, tr.yaw, pivot(p)
+
+
 def placed_mesh(p: Primitive, tr: Transform) -> Mesh:
     if tr.translation == (0.0, 0.0, 0.0) and tr.yaw == 0.0:
         return p.mesh

@@ -14,7 +14,7 @@ import esper
 
 from buildingsketch.components import Primitive, Transform
 from buildingsketch.engine.palette import wall_kind
-from buildingsketch.engine.placement import pivot
+from buildingsketch.engine.placement import pose
 from buildingsketch.systems import System
 
 
@@ -34,7 +34,7 @@ class RenderSystem(System):
             preview.update(self.engine)
         for e in changed:
             p = esper.component_for_entity(e, Primitive)
-            tr = esper.component_for_entity(e, Transform)
-            r.update_block(e, p.mesh, p.alive, wall=wall_kind(p.appearance), pose=(tr.translation, tr.yaw, pivot(p)))
+            r.update_block(e, p.mesh, p.alive, wall=wall_kind(p.appearance),
+                           pose=pose(p, esper.component_for_entity(e, Transform)))
             p.dirty = False
         r.draw(self.engine)

@@ -245,9 +245,10 @@ def block_vertex_data(mesh: Mesh, wall: str = "brick", pose=None) -> np.ndarray:
     nrm = np.concatenate([p.normals[p.indices.reshape(-1)] for p in parts]).astype(np.float64)
     col = np.concatenate([np.repeat(pal[p.material][None, :], 3 * len(p.indices), axis=0) for p in parts])
     if pose is not None:
+        from buildingsketch.engine.geometry.templates import yaw_matrix
+
         translation, yaw, pivot = pose
-        c, s = np.cos(yaw), np.sin(yaw)
-        rot = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])  # as Mesh.transformed, on rows
+        rot = yaw_matrix(yaw).T  # the turn Mesh.transformed makes, for row vectors
         pv = np.asarray(pivot, dtype=np.float64)
         pos = (pos - pv) @ rot + pv + np.asarray(translation, dtype=np.float64)
         nrm = nrm @ rot
@@ -775,12 +776,12 @@ def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool
     returns the file names written. Raises RuntimeError when no EGL context can be made."""
     from buildingsketch.components import Transform
     from buildingsketch.engine.io.atomic import write_atomic
-    from buildingsketch.engine.placement import placed_mesh
+    from buildingsketch.engine.placement import pose
 
     r = Renderer(size)
     try:
         for e, p in engine.blocks():
-            r.update_block(e, placed_mesh(p, engine.component(e, Transform)), True, wall=wall_kind(p.appearance))
+            r.update_block(e, p.mesh, True, wall=wall_kind(p.appearance), pose=pose(p, engine.component(e, Transform)))
         names = [("render.png", "three_quarter")] + ([("render_top.png", "top")] if top else [])
         written = []
         for name, view in names:
