@@ -85,32 +85,27 @@ class HierarchySystem(System):
         parent, support = None, "none"
         g = self._geo.get(e)
         if g is not None:
-            fp, base, top, box = g.footprint, g.base, g.top, g.box
+            fp, base, box = g.footprint, g.base, g.box
             support = "ground" if abs(base) <= tol else "none"
             cands = []
             if len(self._ids):
                 near = ((box[:3] <= self._boxes[:, 3:] + tol) & (self._boxes[:, :3] <= box[3:] + tol)).all(axis=1)
                 cands = [self._ids[i] for i in np.nonzero(near)[0] if self._ids[i] != e]
-            resting, beside = [], []
+            resting = []
             if cands:
-                polys = [self._geo[c].polygon for c in cands]
-                areas = sn.overlap_areas(fp, polys)
-                dists = sn.distances(fp, polys)
-                for c, a, d in zip(cands, areas, dists):
-                    cb, ct = self._geo[c].base, self._geo[c].top
+                areas = sn.overlap_areas(fp, [self._geo[c].polygon for c in cands])
+                for c, a in zip(cands, areas):
+                    ct = self._geo[c].top
                     if abs(base - ct) <= tol and a > sn.MIN_OVERLAP:
                         resting.append((-ct, c))  # the highest top it rests on, then the oldest
-                    elif d <= tol and base < ct and cb < top:
-                        beside.append(c)
             # never a parent from its own subtree: walk up from the candidate
             resting = [c for _, c in sorted(resting) if e not in self._ancestors(c)]
-            beside = [c for c in beside if e not in self._ancestors(c)]
             if resting:
                 parent, support = resting[0], "block"
             # what its generator attached it to (a roof's mass, the mass whose facade stairs
             # climb) is its parent while they still touch, even when it stands on something
             # else (stairs on a lower roof belong to the upper block's building)
-            if h.attached_to in resting or h.attached_to in beside or self._still_attached(e, h.attached_to, tol):
+            if self._still_attached(e, h.attached_to, tol):
                 parent, support = h.attached_to, support if resting else "attached"
         h.parent = parent
         h.support = support if g is not None else h.support
@@ -129,15 +124,15 @@ class HierarchySystem(System):
                 ph.children.sort()
 
     def _still_attached(self, e: int, other: int | None, tol: float) -> bool:
-        """Beside its attachment within facade_distance rather than contact: a generator may
-        stand a block a little off the facade it is attached to (stairs clear a lower facade
-        that sticks out a few millimetres), and that must not cut it loose."""
+        """Resting on or beside its attachment, within facade_distance rather than contact: a
+        generator may stand a block a little off the facade it is attached to (stairs clear a
+        lower facade that sticks out a few millimetres), and that must not cut it loose."""
         g, o = self._geo.get(e), self._geo.get(other) if other is not None else None
         if g is None or o is None or e in self._ancestors(other):
             return False
         gap = max(tol, float(self.engine.config.snap("facade_distance")))
         return (float(sn.distances(g.footprint, [o.polygon])[0]) <= gap
-                and g.base < o.top + tol and o.base < g.top + tol)
+                and g.base <= o.top + tol and o.base <= g.top + tol)
 
     def _renew_trees(self, e: int, seen: set[int]) -> None:
         if e in seen:
