@@ -166,17 +166,23 @@ eng.close()
 """
 
 
-def test_desktop_app_draws_with_the_mouse(display, tmp_path):
-    """A subprocess: a GLX window and the tests' EGL contexts must not share a process."""
+def _drive(display, rec, scene, *mode) -> dict:
+    """Run DRIVER in a subprocess (a GLX window and the tests' EGL contexts must not share a
+    process): the app records to `rec` and saves to `scene`; returns its last-line JSON report."""
     import json
     import sys
 
-    rec = tmp_path / "desk.bsrec"
-    scene = tmp_path / "desk.bsscene"
-    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(scene)],
+    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(scene), *mode],
                        capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
     assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_desktop_app_draws_with_the_mouse(display, tmp_path):
+    """A subprocess: a GLX window and the tests' EGL contexts must not share a process."""
+    rec = tmp_path / "desk.bsrec"
+    scene = tmp_path / "desk.bsscene"
+    doc = _drive(display, rec, scene)
     assert [b["type"] for b in doc["blocks"]] == ["toybox"]
     assert np.allclose(doc["blocks"][0]["size"], [0.1, 0.1], atol=0.01)
     assert doc["blocks"][0]["top"] == pytest.approx(0.3, abs=0.002)
@@ -229,9 +235,6 @@ def test_vr_without_runtime_is_one_line():
 def test_panel_click_is_a_recorded_press(display, tmp_path):
     """Generate clicked on the Basic panel: the press is in the recorded frames (no key), the
     block is made, and mid-stroke the window shows ink and the panel."""
-    import json
-    import sys
-
     pytest.importorskip("imgui_bundle")
     from PIL import Image
 
@@ -239,10 +242,7 @@ def test_panel_click_is_a_recorded_press(display, tmp_path):
     from buildingsketch.engine.render.guides import ACTIVE_RGBA
 
     rec = tmp_path / "panel.bsrec"
-    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "p.bsscene"),
-                        "panel"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
-    assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    doc = _drive(display, rec, tmp_path / "p.bsscene", "panel")
     assert [b["type"] for b in doc["blocks"]] == ["toybox"]
     frames = read_recording(rec).frames
     assert [f.press for f in frames if f.press] == ["generate"]
@@ -258,17 +258,11 @@ def test_panel_click_is_a_recorded_press(display, tmp_path):
 def test_apply_on_the_appearance_panel_restyles_and_is_recorded(display, tmp_path):
     """Wall material -> glass in the combo, then Apply, all clicks: the frames carry the
     appearance change and an 'apply' press with the block as target; the block is restyled."""
-    import json
-    import sys
-
     pytest.importorskip("imgui_bundle")
     from buildingsketch.engine.io.recording import read_recording
 
     rec = tmp_path / "apply.bsrec"
-    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "a.bsscene"),
-                        "apply"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
-    assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    doc = _drive(display, rec, tmp_path / "a.bsscene", "apply")
     (block,) = doc["blocks"]
     assert block["wall"] == "glass"
     frames = read_recording(rec).frames
@@ -281,9 +275,6 @@ def test_orbit_and_zoom_change_the_view_and_a_stroke_after_them_lands_on_the_pla
     """Right-drag orbits and a scroll notch zooms in the real app loop; the stroke drawn after
     them (pixels through the app's own orbited camera) makes the block where it was aimed, on the
     plane; and the recording, which holds no camera, replays to the same digest."""
-    import json
-    import sys
-
     from PIL import Image
 
     from buildingsketch.engine.io.recording import read_recording
@@ -292,10 +283,7 @@ def test_orbit_and_zoom_change_the_view_and_a_stroke_after_them_lands_on_the_pla
     from conftest import ToyRecognizer, toy_generate, toy_template
 
     rec = tmp_path / "orbit.bsrec"
-    r = subprocess.run([sys.executable, "-c", DRIVER, os.path.dirname(__file__), str(rec), str(tmp_path / "o.bsscene"),
-                        "orbit"], capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display})
-    assert r.returncode == 0, r.stderr[-2000:]
-    doc = json.loads(r.stdout.strip().splitlines()[-1])
+    doc = _drive(display, rec, tmp_path / "o.bsscene", "orbit")
     before, after = (np.asarray(Image.open(f"{rec}.{k}.png").convert("RGB")).astype(int) for k in ("before", "after"))
     assert (np.abs(before - after).max(axis=2) > 30).mean() > 0.05, "the orbit did not change the picture"
     eb, ea = np.array(doc["eyes"]["before"]), np.array(doc["eyes"]["after"])
