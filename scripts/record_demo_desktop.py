@@ -57,7 +57,7 @@ def _profile_in_plane(stroke: np.ndarray, centre, right) -> np.ndarray:
     xz = s[:, [0, 2]] - s[:, [0, 2]].mean(axis=0)
     axis = np.linalg.svd(xz, full_matrices=False)[2][0]
     u = xz @ axis
-    if (u[-1] - u[0]) * 1.0 < 0:  # keep drawing left to right
+    if u[-1] < u[0]:  # keep drawing left to right
         u = -u
     out = np.repeat(np.asarray(centre, dtype=np.float64)[None, :], len(s), axis=0)
     out += u[:, None] * np.asarray(right, dtype=np.float64)[None, :]
@@ -104,9 +104,6 @@ class Driver:
         self.steps.extend([("wait",)] * n)
 
     # -- per frame ------------------------------------------------------------------------------
-    def on_frame(self, n, eng, renderer):
-        self.eng = eng
-
     def __call__(self, n):
         while self.steps:
             step = self.steps[0]
@@ -232,51 +229,47 @@ def main(argv=None) -> int:
         time.sleep(1.0)
     try:
         from buildingsketch.engine.apps import desktop
-
-        tmp = tempfile.mkdtemp()
-        rec = os.path.join(tmp, "demo.bsrec")
-        args = SimpleNamespace(open=None, record=rec, save=None)
-        drv = Driver(args)
-        shots = {}
-
-        def on_frame(n, eng, renderer):
-            drv.on_frame(n, eng, renderer)
-            if drv.done and a.screenshot and "img" not in shots:
-                shots["img"] = renderer.read_image()
-
-        def script(n):
-            if n == 0:
-                drv.plan()
-            return drv(n)
-
-        # when the plan is done the app is closed as a person would: SIGTERM, which it handles by
-        # leaving its loop and closing the recording (footer digest) like Ctrl+C
-        frames = {"n": 0, "sent": False}
-
-        def drive(n):
-            frames["n"] = n
-            ev = script(n)
-            if drv.done and not frames["sent"]:
-                frames["sent"] = True
-                os.kill(os.getpid(), signal.SIGTERM)
-            return ev
-
-        desktop.run_desktop(args, script=drive, on_frame=on_frame)
-        eng = args.engine if hasattr(args, "engine") else None
-        blocks = [(p.block_type, p.appearance.as_dict()) for _, p in eng.blocks()] if eng is not None else []
-        print(f"recorded {frames['n']} frames, {len(blocks)} blocks: {', '.join(t for t, _ in blocks)}")
-        if eng is not None and eng.session.rejected:
-            print("rejected:", [r.reason for r in eng.session.rejected])
-        if eng is not None:
-            eng.close()
-        if shots.get("img") is not None:
-            shots["img"].convert("RGB").save(a.screenshot)
         from buildingsketch.engine.io.atomic import write_atomic
 
-        with open(rec, "rb") as f:
-            write_atomic(a.out, f.read())
+        with tempfile.TemporaryDirectory() as tmp:
+            rec = os.path.join(tmp, "demo.bsrec")
+            args = SimpleNamespace(open=None, record=rec, save=None)
+            drv = Driver(args)
+            drv.plan()
+            state = {"frames": 0, "closed": False, "shot": None}
+
+            def on_frame(n, eng, renderer):
+                drv.eng = eng
+                if drv.done and a.screenshot and state["shot"] is None:
+                    state["shot"] = renderer.read_image()
+
+            def drive(n):
+                # when the plan is done the app is closed as a person would: SIGTERM, which it
+                # handles by leaving its loop and closing the recording (footer digest) like Ctrl+C
+                state["frames"] = n
+                ev = drv(n)
+                if drv.done and not state["closed"]:
+                    state["closed"] = True
+                    os.kill(os.getpid(), signal.SIGTERM)
+                return ev
+
+            desktop.run_desktop(args, script=drive, on_frame=on_frame)
+            eng = args.engine
+            types = [p.block_type for _, p in eng.blocks()]
+            rejected = [r.reason for r in eng.session.rejected]
+            eng.close()
+            print(f"recorded {state['frames']} frames, {len(types)} blocks: {', '.join(types)}")
+            if rejected:
+                print("rejected:", rejected)
+            if state["shot"] is not None:
+                state["shot"].convert("RGB").save(a.screenshot)
+            if len(types) != len(STREET) or rejected:
+                print(f"not written: the street has {len(STREET)} blocks", file=sys.stderr)
+                return 1
+            with open(rec, "rb") as f:
+                write_atomic(a.out, f.read())
         print(f"wrote {a.out}")
-        return 0 if len(blocks) == len(STREET) else 1
+        return 0
     finally:
         if xvfb is not None:
             xvfb.terminate()
