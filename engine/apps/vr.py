@@ -46,8 +46,9 @@ def vr_step(eng, vr_in, t: float, poses=None) -> None:
     the eyes show the panel where it was poked this frame and the hands (display only)."""
     from buildingsketch.engine.render.guides import Guides
 
-    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode, current_appearance=eng.session.appearance.as_dict(),
-                        target=vr_selection(eng))
+    frame = vr_in.frame(t, poses=poses, mode=eng.session.mode, current_appearance=eng.session.appearance.as_dict())
+    if frame.press == "apply":  # only then: the selection walks the command history
+        frame.target = vr_selection(eng)
     if eng.renderer is not None:
         a = eng.session.appearance
         eng.renderer.guides = Guides(panel=vr_in.panel, hands=list(frame.hands), panel_hover=vr_in.panel_hover,

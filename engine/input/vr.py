@@ -108,11 +108,11 @@ class VRInput:
         self.openvr.stop()
 
     def frame(self, t: float, press: str | None = None, poses=None, appearance=None,
-              mode: str | None = None, current_appearance: dict | None = None, target: int | None = None) -> InputFrame:
+              mode: str | None = None, current_appearance: dict | None = None) -> InputFrame:
         """`press`: one from elsewhere (goes first); `mode`: the engine's current mode, which
         the grip toggle flips (without it, the last mode pressed here); `current_appearance`: the
-        session's, for the floor-height steps; `target`: the block an apply press restyles
-        (None: the newest). Poked appearance buttons become the frame's `appearance` change."""
+        session's, for the floor-height steps. Poked appearance buttons become the frame's
+        `appearance` change; an apply press's `target` is the app's to set (vr_step)."""
         head, controllers = self.openvr.poll(poses)
         hands = self.leap.poll(t, head) if self.leap is not None else []
         mode = mode or self.mode
@@ -132,8 +132,7 @@ class VRInput:
             self.floor_height = change["floor_height"]  # a second step before the engine saw the first
         if change:
             appearance = {**(appearance or {}), **change}
-        return InputFrame(t=t, hands=hands, press=out, head=head, controllers=controllers, appearance=appearance,
-                          target=target if out == "apply" else None)
+        return InputFrame(t=t, hands=hands, press=out, head=head, controllers=controllers, appearance=appearance)
 
     def _poke(self, head, hands, controllers) -> str | None:
         """The panel by the other hand's palm (else the other controller), poked by the drawing
