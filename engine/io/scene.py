@@ -2,7 +2,8 @@
 
 Written atomically (temp file, fsync, rename). Arrays are packed as [dtype, shape, bytes] and
 decoded with an allow-list of dtypes; nothing but plain msgpack types is ever constructed.
-Entity ids are renumbered on load (esper assigns them); references are remapped.
+A loaded world has the entity ids it was saved with (`_entities_at`); an id out of reach gets a
+new one, and references to it are remapped.
 Loading checks the document against engine/io/schemas.py's SceneDoc (types, ranges, sizes), every
 array's shape, dtype and values, and every reference, before building anything.
 """
