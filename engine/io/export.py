@@ -458,29 +458,89 @@ def _mtl_text(keys: list[tuple[str, int, str]]) -> str:
     return "\n".join(out)
 
 
-def _rows(fmt: str, arr: np.ndarray) -> str:
-    """One formatted line per row (one % over the flattened array: fast for big meshes)."""
-    if not len(arr):
-        return ""
-    return ((fmt + "\n") * len(arr) % tuple(arr.ravel().tolist()))[:-1]
+# OBJ text is built with numpy, not Python's %: a 100-block scene has ~3.5M numbers and %
+# costs ~100 ns each. Each kind of line is a fixed-width byte matrix, one row a line, whose
+# unused places (leading zeros, a '+' sign) are NUL bytes; the text is its bytes without NULs.
+
+def _chunk_table(pad: bool, zero: str) -> np.ndarray:
+    """ASCII of 0..999 as (1000, 3) uint8: zero-padded ('007') or NUL-padded, 0 as `zero`."""
+    txt = [b"%03d" % i if pad else (b"%3d" % i).replace(b" ", b"\0") for i in range(1000)]
+    txt[0] = txt[0] if pad else zero.encode().rjust(3, b"\0")
+    return np.frombuffer(b"".join(txt), dtype=np.uint8).reshape(1000, 3)
 
 
-def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct rows of a float32 array (first-seen order) and the index of each row's copy:
-    planar walls repeat one normal at every vertex, so `vn` lines shrink to a few per block."""
+# rows [0, 1000): a chunk with no digit before it; [1000, 2000): one after a non-zero chunk
+_CHUNK_FIRST = np.concatenate([_chunk_table(False, ""), _chunk_table(True, "")])
+_CHUNK_LAST = np.concatenate([_chunk_table(False, "0"), _chunk_table(True, "")])  # 0 prints "0"
+_PAD3 = _chunk_table(True, "")
+
+
+def _int_field(x: np.ndarray) -> np.ndarray:
+    """'%d' of non-negative ints (N,): (N, w) ASCII, NUL-padded on the left; three digits at a
+    time by table lookup."""
+    x = np.asarray(x, dtype=np.int64)
+    chunks = max(1, (len(str(int(x.max()))) + 2) // 3) if len(x) else 1
+    out = np.empty((len(x), 3 * chunks), dtype=np.uint8)
+    started = np.zeros(len(x), dtype=np.int64)  # 1000 once a non-zero chunk was printed
+    for k in range(chunks):
+        c = x // 10 ** (3 * (chunks - 1 - k)) % 1000
+        out[:, 3 * k:3 * k + 3] = (_CHUNK_LAST if k == chunks - 1 else _CHUNK_FIRST)[c + started]
+        started |= np.where(c > 0, 1000, 0)
+    return out
+
+
+def _fixed_field(x: np.ndarray) -> np.ndarray:
+    """'%.6f' of floats (N,): sign (NUL if none), whole part, '.', six decimals. Rounded from
+    |x| * 1e6, so a value a hair off a half micro-unit may end one unit away from Python's
+    correctly rounded digit (1e-6 m: far below any meaning). Like '%.6f', -0.0 and tiny
+    negatives print '-0.000000'."""
+    x = np.asarray(x, dtype=np.float64)
+    whole, frac = np.divmod(np.rint(np.abs(x) * 1e6).astype(np.int64), 1_000_000)
+    w = _int_field(whole)
+    out = np.empty((len(x), w.shape[1] + 8), dtype=np.uint8)
+    out[:, 0] = np.where(np.signbit(x), 45, 0)  # '-'
+    out[:, 1:-7] = w
+    out[:, -7] = 46  # '.'
+    out[:, -6:-3] = _PAD3[frac // 1000]
+    out[:, -3:] = _PAD3[frac % 1000]
+    return out
+
+
+def _lines(n: int, fields: list) -> np.ndarray:
+    """`n` lines, each the concatenation of `fields` (bytes literals, or (n, w) uint8 arrays as
+    above), as an (n, width) matrix; `_text` of a run of its rows gives their text."""
+    widths = [len(f) if isinstance(f, bytes) else f.shape[1] for f in fields]
+    mat = np.empty((n, sum(widths)), dtype=np.uint8)
+    c = 0
+    for f, w in zip(fields, widths):
+        mat[:, c:c + w] = np.frombuffer(f, dtype=np.uint8) if isinstance(f, bytes) else f
+        c += w
+    return mat
+
+
+def _text(rows: np.ndarray) -> bytes:
+    return rows.tobytes().translate(None, b"\0")
+
+
+def _unique_rows(a: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distinct rows of a float32 array within each block (`block`: non-decreasing block index
+    of each row), numbered in order of first use (so block by block), and the number of each
+    row's copy, and the count of distinct rows per block: planar walls repeat one normal at
+    every vertex, so `vn` lines shrink to a few per block."""
     a = np.ascontiguousarray(a, dtype=np.float32)
+    nb = int(block[-1]) + 1 if len(block) else 0
     if not len(a):
-        return a, np.zeros(0, dtype=np.int64)
+        return a, np.zeros(0, dtype=np.int64), np.zeros(nb, dtype=np.int64)
     # rows as bits (as a void view would compare them), packed into two uint64 words: sorting
     # those is several times faster than numpy's sort of a void dtype
     bits = np.zeros((len(a), 4), dtype=np.uint32)
     bits[:, :a.shape[1]] = a.view(np.uint32)
     k = bits.view(np.uint64)  # (N, 2)
-    order = np.lexsort((k[:, 1], k[:, 0]))  # stable: within equal rows, first use first
-    ks = k[order]
+    order = np.lexsort((k[:, 1], k[:, 0], block))  # stable: within equal rows, first use first
+    ks, bs = k[order], block[order]
     new = np.empty(len(a), dtype=bool)
     new[0] = True
-    new[1:] = (ks[1:] != ks[:-1]).any(axis=1)
+    new[1:] = (ks[1:] != ks[:-1]).any(axis=1) | (bs[1:] != bs[:-1])
     group = np.cumsum(new) - 1
     first = order[new]  # each distinct row's first use
     inverse = np.empty(len(a), dtype=np.int64)
@@ -488,7 +548,54 @@ def _unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     by_use = np.argsort(first, kind="stable")  # number them in order of first use
     rank = np.empty_like(by_use)
     rank[by_use] = np.arange(len(by_use))
-    return a[first[by_use]], rank[inverse]
+    return a[first[by_use]], rank[inverse], np.bincount(block[first], minlength=nb)
+
+
+def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) -> tuple[bytes, str]:
+    """meshes_to_obj_text's OBJ as UTF-8 bytes (write_obj writes them as they are), and the MTL."""
+    head = f"# {GENERATOR} model, real-world metres, Y up (model scale {scale:g})\nmtllib {mtllib}\n"
+    blocks = [(b, prepare_parts(b.mesh, _origin(b), scale, crease_deg)) for b in map(_as_block, items)
+              if b.mesh is not None and len(b.mesh.faces)]
+    keys: dict[str, tuple[str, int, str]] = {}
+    for b, parts in blocks:
+        for part in parts:
+            key = material_key(part.material, b.wall)
+            keys.setdefault(key, (key, part.material, b.wall))
+    mtl = _mtl_text(list(keys.values()))
+    if not blocks:
+        return head.encode("utf-8"), mtl
+    # the whole scene's lines at once: v per block mesh vertex, vt / vn per distinct part UV /
+    # normal within a block, f per part triangle; indices are 1-based over the file
+    parts = [p for _, ps in blocks for p in ps]
+    nv = np.array([len(b.mesh.vertices) for b, _ in blocks])
+    npv = np.array([sum(len(p.positions) for p in ps) for _, ps in blocks])
+    blk = np.repeat(np.arange(len(blocks)), npv)
+    # OBJ's v runs up where glTF's runs down
+    vt, ti, nt = _unique_rows(np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32), blk)
+    vn, ni, nn = _unique_rows(np.concatenate([p.normals for p in parts]), blk)
+    src = np.concatenate([p.source for p in parts]) + np.repeat(np.cumsum(nv) - nv, npv)
+    pos = np.concatenate([b.mesh.vertices for b, _ in blocks]).astype(np.float64) * scale
+    v_txt = _lines(len(pos), [b"v ", _fixed_field(pos[:, 0]), b" ", _fixed_field(pos[:, 1]), b" ",
+                              _fixed_field(pos[:, 2]), b"\n"])
+    t_txt = _lines(len(vt), [b"vt ", _fixed_field(vt[:, 0]), b" ", _fixed_field(vt[:, 1]), b"\n"])
+    n_txt = _lines(len(vn), [b"vn ", _fixed_field(vn[:, 0]), b" ", _fixed_field(vn[:, 1]), b" ",
+                             _fixed_field(vn[:, 2]), b"\n"])
+    # a part vertex is one " v/vt/vn" corner: print each once, then gather them into faces
+    corner = _lines(len(src), [b" ", _int_field(src + 1), b"/", _int_field(ti + 1), b"/", _int_field(ni + 1)])
+    pv_at = np.cumsum([0] + [len(p.positions) for p in parts])
+    tri = np.concatenate([p.indices.astype(np.int64) + o for p, o in zip(parts, pv_at)])
+    f_txt = _lines(len(tri), [b"f", corner.take(tri.ravel(), axis=0).reshape(len(tri), -1), b"\n"])
+    v_row, t_row, n_row = (np.cumsum([0, *c]) for c in (nv, nt, nn))
+    out = [head.encode("utf-8")]
+    fi = 0
+    for i, (b, ps) in enumerate(blocks):
+        out += [f"o {b.name}\ng {b.name}\n".encode("utf-8"), _text(v_txt[v_row[i]:v_row[i + 1]]),
+                _text(t_txt[t_row[i]:t_row[i + 1]]), _text(n_txt[n_row[i]:n_row[i + 1]])]
+        for part in ps:
+            out += [f"usemtl {material_key(part.material, b.wall)}\n".encode("utf-8"),
+                    _text(f_txt[fi:fi + len(part.indices)])]
+            fi += len(part.indices)
+    return b"".join(out), mtl
 
 
 def meshes_to_obj_text(items: Iterable, scale: float = 1.0, mtllib: str = "model.mtl",
@@ -496,33 +603,8 @@ def meshes_to_obj_text(items: Iterable, scale: float = 1.0, mtllib: str = "model
     """(obj text, mtl text): `o` and `g` per block; world positions (OBJ has no node transforms)
     shared per block as in the block's mesh; the glb's normals and UVs as distinct `vn` / `vt`
     per block; `usemtl` per material part; faces `f v/vt/vn`, 1-based."""
-    lines = [f"# {GENERATOR} model, real-world metres, Y up (model scale {scale:g})", f"mtllib {mtllib}"]
-    keys: dict[str, tuple[str, int, str]] = {}
-    base_v = base_t = base_n = 1
-    for b in map(_as_block, items):
-        mesh = b.mesh
-        if mesh is None or not len(mesh.faces):
-            continue
-        parts = prepare_parts(mesh, _origin(b), scale, crease_deg)
-        # OBJ's v runs up where glTF's runs down
-        vt, ti = _unique_rows(np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32))
-        vn, ni = _unique_rows(np.concatenate([p.normals for p in parts]))
-        lines += [f"o {b.name}", f"g {b.name}",
-                  _rows("v %.6f %.6f %.6f", mesh.vertices.astype(np.float64) * scale),
-                  _rows("vt %.6f %.6f", vt), _rows("vn %.6f %.6f %.6f", vn)]
-        off = 0
-        for part in parts:
-            key = material_key(part.material, b.wall)
-            keys.setdefault(key, (key, part.material, b.wall))
-            lines.append(f"usemtl {key}")
-            idx = part.indices.astype(np.int64)
-            corner = np.stack([part.source[idx] + base_v, ti[idx + off] + base_t, ni[idx + off] + base_n], axis=2)
-            lines.append(_rows("f %d/%d/%d %d/%d/%d %d/%d/%d", corner.reshape(-1, 9)))
-            off += len(part.positions)
-        base_v += len(mesh.vertices)
-        base_t += len(vt)
-        base_n += len(vn)
-    return "\n".join(lines) + "\n", _mtl_text(list(keys.values()))
+    obj, mtl = _obj_bytes(items, scale, mtllib, crease_deg)
+    return obj.decode("utf-8"), mtl
 
 
 def write_obj(engine, path) -> None:
@@ -530,6 +612,6 @@ def write_obj(engine, path) -> None:
     path = os.fspath(path)
     stem = os.path.splitext(os.path.basename(path))[0]
     mtl_name = stem + ".mtl"
-    obj, mtl = meshes_to_obj_text(block_items(engine, extras=False), scale=float(engine.config.model_scale), mtllib=mtl_name)
+    obj, mtl = _obj_bytes(block_items(engine, extras=False), float(engine.config.model_scale), mtl_name, CREASE_DEG)
     write_atomic(os.path.join(os.path.dirname(os.path.abspath(path)), mtl_name), mtl.encode("utf-8"))
-    write_atomic(path, obj.encode("utf-8"))
+    write_atomic(path, obj)
