@@ -73,14 +73,17 @@ _BLOCK_VS = """
 #version 330
 uniform mat4 mvp;
 uniform mat4 light_mvp;
+uniform mat4 view;
 in vec3 in_pos;
 in vec3 in_normal;
 in vec3 in_color;
 out vec3 v_normal;
 out vec3 v_color;
 out vec4 v_light;
+out float v_depth;
 void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
+    v_depth = (view * vec4(in_pos, 1.0)).z;
     v_normal = in_normal;
     v_color = in_color;
     // normal offset: look the shadow map up a little off the surface, so recessed glass and
@@ -89,7 +92,45 @@ void main() {
 }
 """
 
-# Lambert + ambient, with one filtered shadow-map lookup (the sun's depth map) where shadows are on
+# Lambert + ambient, with one filtered shadow-map lookup (the sun's depth map) where shadows are on,
+# and ambient occlusion (see _SSAO_FS) darkening the ambient light fully and the sunlight partly
+_AO_FN = """
+// the blurred half-resolution AO map, upsampled: of the 4 nearest texels, those of this
+// fragment's surface count: its depth (a texel of a nearer or farther surface would draw a halo)
+// and, where any such texel has it, its normal (a wall pixel must not take the AO of the sliver of
+// ledge beside it); none of them: no AO
+uniform sampler2D ao_map;
+uniform sampler2D ao_normal;  // the pre-pass's view-space normals
+uniform mat4 view;
+uniform float use_ao;
+uniform vec2 ao_scale;  // AO map texels per framebuffer pixel
+uniform float ao_tol;   // depth difference that counts as another surface
+float ao(vec3 n) {
+    if (use_ao < 0.5) return 1.0;
+    vec3 nv = mat3(view) * n;
+    vec2 t = gl_FragCoord.xy * ao_scale - 0.5;
+    ivec2 b = ivec2(floor(t));
+    vec2 f = t - floor(t);
+    ivec2 hi = textureSize(ao_map, 0) - 1;
+    float sum = 0.0, wsum = 0.0, nsum = 0.0, nwsum = 0.0;
+    for (int j = 0; j < 2; j++) {
+        for (int i = 0; i < 2; i++) {
+            ivec2 q = clamp(b + ivec2(i, j), ivec2(0), hi);
+            vec4 a = texelFetch(ao_map, q, 0);
+            float w = (i == 0 ? 1.0 - f.x : f.x) * (j == 0 ? 1.0 - f.y : f.y) + 1e-3;
+            w *= a.z * max(1.0 - abs(a.y - v_depth) / ao_tol, 0.0);
+            sum += w * a.x;
+            wsum += w;
+            float nw = dot(texelFetch(ao_normal, q, 0).xyz, nv) > 0.9 ? w : 0.0;
+            nsum += nw * a.x;
+            nwsum += nw;
+        }
+    }
+    if (nwsum > 1e-5) return nsum / nwsum;
+    return wsum > 1e-5 ? sum / wsum : 1.0;
+}
+"""
+
 _BLOCK_FS = """
 #version 330
 uniform vec3 light_dir;
@@ -101,7 +142,9 @@ uniform float fade;   // 0 for blocks; the preview's colours are mixed towards w
 in vec3 v_normal;
 in vec3 v_color;
 in vec4 v_light;
+in float v_depth;
 out vec4 f_color;
+AO_FN
 float lit() {
     vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
@@ -111,7 +154,8 @@ void main() {
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;
     float d = max(dot(n, light_dir), 0.0);
-    vec3 c = v_color * (ambient + (1.0 - ambient) * d * lit());
+    float a = ao(n);
+    vec3 c = v_color * (ambient * a + (1.0 - ambient) * d * lit() * mix(1.0, a, AO_DIRECT));
     f_color = vec4(mix(c, vec3(1.0), fade), alpha);
 }
 """
@@ -128,15 +172,207 @@ _DEPTH_FS = """
 void main() { }
 """
 
+# -- ambient occlusion (screen space, half resolution) -------------------------------------------
+# Pre-pass: the blocks and the ground into a half-resolution buffer of view-space positions and
+# normals (w = 1 where there is geometry, 0 for the sky).
+_GBUF_VS = """
+#version 330
+uniform mat4 mvp;
+uniform mat4 view;
+in vec3 in_pos;
+in vec3 in_normal;
+out vec3 v_pos;
+out vec3 v_normal;
+void main() {
+    gl_Position = mvp * vec4(in_pos, 1.0);
+    v_pos = (view * vec4(in_pos, 1.0)).xyz;
+    v_normal = mat3(view) * in_normal;
+}
+"""
+
+_GBUF_FS = """
+#version 330
+in vec3 v_pos;
+in vec3 v_normal;
+layout(location = 0) out vec4 f_pos;
+layout(location = 1) out vec4 f_normal;
+void main() {
+    f_pos = vec4(v_pos, 1.0);
+    f_normal = vec4(normalize(v_normal), 0.0);
+}
+"""
+
+_FULLSCREEN_VS = """
+#version 330
+in vec2 in_pos;
+void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
+"""
+
+# Hemisphere SSAO (Crytek / Chapman style): a fixed kernel of points in the hemisphere about the
+# normal, turned per pixel by a tiled 4x4 noise texture (both from a seeded RNG, so every frame
+# and every run is the same); a point is occluded where the surface seen at its screen position
+# is in front of it. That surface's depth is the farther of the texel centre's and the depth of
+# the texel's plane (its position and normal) along the point's view ray: at half resolution a
+# texel of ground seen at a grazing angle spans more depth than the radius, so its centre alone
+# darkens flat ground in bands; the plane alone, extended over a whole texel, puts a sliver
+# (a floor band's underside) in front of points it does not hide. The range check fades occluders much farther than the radius (a roof seen
+# in front of the ground far behind it darkens nothing). Sky and off-screen samples never occlude.
+_SSAO_FS = """
+#version 330
+uniform sampler2D pos_tex;
+uniform sampler2D normal_tex;
+uniform sampler2D noise_tex;
+uniform vec3 kernel[AO_SAMPLES];
+uniform mat4 proj;
+uniform float radius;
+uniform float bias;
+uniform float ortho;  // 1: an orthographic projection (view rays parallel to -z)
+uniform float power;  // contrast: > 1 darkens the occluded parts more
+out vec4 f_ao;
+// the depth, along the view ray through s, of the plane through q with normal m
+float plane_z(vec3 s, vec3 q, vec3 m) {
+    if (ortho > 0.5) return abs(m.z) > 1e-3 ? q.z - (m.x * (s.x - q.x) + m.y * (s.y - q.y)) / m.z : q.z;
+    float den = dot(m, s);
+    return abs(den) > 1e-6 * length(s) ? s.z * dot(m, q) / den : q.z;
+}
+void main() {
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    vec4 P = texelFetch(pos_tex, c, 0);
+    if (P.w < 0.5) { f_ao = vec4(1.0); return; }
+    vec3 p = P.xyz;
+    vec3 n = texelFetch(normal_tex, c, 0).xyz;
+    vec3 r = texelFetch(noise_tex, c & 3, 0).xyz;
+    vec3 t = r - n * dot(r, n);
+    if (dot(t, t) < 1e-6) t = abs(n.x) < 0.9 ? vec3(1.0, 0.0, 0.0) - n * n.x : vec3(0.0, 1.0, 0.0) - n * n.y;
+    t = normalize(t);
+    mat3 tbn = mat3(t, cross(n, t), n);
+    vec2 size = vec2(textureSize(pos_tex, 0));
+    float occ = 0.0;
+    for (int i = 0; i < AO_SAMPLES; i++) {
+        vec3 s = p + tbn * kernel[i] * radius;
+        vec4 o = proj * vec4(s, 1.0);
+        if (o.w <= 0.0) continue;
+        vec2 uv = o.xy / o.w * 0.5 + 0.5;
+        if (uv.x < 0.0 || uv.y < 0.0 || uv.x >= 1.0 || uv.y >= 1.0) continue;
+        ivec2 k = ivec2(uv * size);
+        vec4 q = texelFetch(pos_tex, k, 0);
+        if (q.w < 0.5) continue;
+        float z = min(plane_z(s, q.xyz, texelFetch(normal_tex, k, 0).xyz), q.z);
+        float range = smoothstep(0.0, 1.0, radius / max(abs(p.z - z), 1e-6));
+        occ += (z >= s.z + bias ? 1.0 : 0.0) * range;
+    }
+    f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), 0.0, 0.0, 1.0);
+}
+"""
+
+# A 4x4 box blur (exactly one noise tile, so the noise pattern averages out) over the texels of the
+# same surface (depth within ao_tol, normal within ~25 degrees): AO never bleeds across a
+# silhouette, nor from a ledge's top into the wall above it. Out: (ao, view-space z,
+# geometry flag), what the scene shaders' upsampling (AO_FN) reads.
+_AO_BLUR_FS = """
+#version 330
+uniform sampler2D ao_tex;
+uniform sampler2D pos_tex;
+uniform sampler2D normal_tex;
+uniform float ao_tol;
+out vec4 f_ao;
+void main() {
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    vec4 P = texelFetch(pos_tex, c, 0);
+    if (P.w < 0.5) { f_ao = vec4(1.0, 0.0, 0.0, 1.0); return; }
+    vec3 n = texelFetch(normal_tex, c, 0).xyz;
+    ivec2 hi = textureSize(pos_tex, 0) - 1;
+    float sum = 0.0, wsum = 0.0;
+    for (int y = -2; y < 2; y++) {
+        for (int x = -2; x < 2; x++) {
+            ivec2 q = clamp(c + ivec2(x, y), ivec2(0), hi);
+            vec4 Q = texelFetch(pos_tex, q, 0);
+            bool same = abs(Q.z - P.z) < ao_tol && dot(texelFetch(normal_tex, q, 0).xyz, n) > 0.9;
+            float w = Q.w * (same ? 1.0 : 0.0);
+            sum += w * texelFetch(ao_tex, q, 0).r;
+            wsum += w;
+        }
+    }
+    f_ao = vec4(sum / max(wsum, 1.0), P.z, 1.0, 1.0);
+}
+"""
+
+AO_SAMPLES = 16
+AO_RADIUS = 0.015  # workspace metres (1.5 m at 1:100): wall-ground corners, eaves, window reveals
+AO_POWER = 1.5
+AO_DIRECT = 0.35   # how much of the AO also dims direct sunlight (1 = all of it, 0 = ambient only)
+AO_SEED = 11
+
+
+def ao_kernel(n: int = AO_SAMPLES, seed: int = AO_SEED) -> np.ndarray:
+    """(n, 3) float32 points in the unit hemisphere about +z, denser near the centre (close
+    occluders weigh more); none flatter than ~10 degrees above the tangent plane, so a
+    slightly curved, tessellated surface does not occlude itself."""
+    rng = np.random.default_rng(seed)
+    v = rng.normal(size=(n, 3))
+    v[:, 2] = np.abs(v[:, 2]) + 0.4 * np.linalg.norm(v[:, :2], axis=1)
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    scale = 0.2 + 0.8 * (np.arange(n) / n) ** 2
+    v *= (scale * rng.uniform(0.5, 1.0, size=n))[:, None]
+    return v.astype(np.float32)
+
+
+def ao_noise(seed: int = AO_SEED) -> np.ndarray:
+    """(4, 4, 3) float32 unit vectors in the xy plane: each pixel's turn of the kernel about its
+    normal, tiled over the screen."""
+    rng = np.random.default_rng(seed + 1)
+    a = rng.uniform(0.0, 2.0 * np.pi, size=(4, 4))
+    return np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1).astype(np.float32)
+
+
+class _AmbientOcclusion:
+    """The SSAO passes' GL objects: a half-resolution position/normal pre-pass, the SSAO pass,
+    the blur, and the blurred map (`result`) the scene shaders sample."""
+
+    def __init__(self, ctx, size: tuple[int, int]):
+        self.ctx = ctx
+        self.size = (max(1, (size[0] + 1) // 2), max(1, (size[1] + 1) // 2))
+        self.gbuf_prog = ctx.program(vertex_shader=_GBUF_VS, fragment_shader=_GBUF_FS)
+        self.ssao_prog = ctx.program(vertex_shader=_FULLSCREEN_VS,
+                                     fragment_shader=_SSAO_FS.replace("AO_SAMPLES", str(AO_SAMPLES)))
+        self.blur_prog = ctx.program(vertex_shader=_FULLSCREEN_VS, fragment_shader=_AO_BLUR_FS)
+        self.pos = ctx.texture(self.size, 4, dtype="f4")
+        self.normal = ctx.texture(self.size, 4, dtype="f2")
+        self.raw = ctx.texture(self.size, 1, dtype="f2")
+        self.result = ctx.texture(self.size, 4, dtype="f4")
+        for t in (self.pos, self.normal, self.raw, self.result):
+            t.filter = (ctx.NEAREST, ctx.NEAREST)  # texelFetch only; float32 needs no filtering
+            t.repeat_x = t.repeat_y = False
+        self.noise = ctx.texture((4, 4), 3, ao_noise().tobytes(), dtype="f4")
+        self.noise.filter = (ctx.NEAREST, ctx.NEAREST)
+        self.depth = ctx.depth_renderbuffer(self.size)
+        self.gbuf_fbo = ctx.framebuffer(color_attachments=[self.pos, self.normal], depth_attachment=self.depth)
+        self.raw_fbo = ctx.framebuffer(color_attachments=[self.raw])
+        self.result_fbo = ctx.framebuffer(color_attachments=[self.result])
+        self.ssao_prog["kernel"].write(ao_kernel().tobytes())
+        self.tri = ctx.buffer(np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32).tobytes())
+        self.ssao_vao = ctx.vertex_array(self.ssao_prog, [(self.tri, "2f", "in_pos")])
+        self.blur_vao = ctx.vertex_array(self.blur_prog, [(self.tri, "2f", "in_pos")])
+
+    def release(self) -> None:
+        for obj in (self.ssao_vao, self.blur_vao, self.tri, self.gbuf_fbo, self.raw_fbo, self.result_fbo,
+                    self.depth, self.noise, self.pos, self.normal, self.raw, self.result,
+                    self.gbuf_prog, self.ssao_prog, self.blur_prog):
+            obj.release()
+
+
 _GROUND_VS = """
 #version 330
 uniform mat4 mvp;
 uniform mat4 light_mvp;
+uniform mat4 view;
 in vec3 in_pos;
 out vec3 v_pos;
 out vec4 v_light;
+out float v_depth;
 void main() {
     gl_Position = mvp * vec4(in_pos, 1.0);
+    v_depth = (view * vec4(in_pos, 1.0)).z;
     v_pos = in_pos;
     v_light = light_mvp * vec4(in_pos, 1.0);
 }
@@ -155,7 +391,9 @@ uniform sampler2DShadow shadow_map;
 uniform float shadows;
 in vec3 v_pos;
 in vec4 v_light;
+in float v_depth;
 out vec4 f_color;
+AO_FN
 float lines(vec2 xz, float s) {
     vec2 g = xz / s;
     vec2 w = fwidth(g);
@@ -175,7 +413,8 @@ void main() {
     vec2 a = abs(xz) / max(fwidth(xz), vec2(1e-6));
     float axis = (1.0 - min(min(a.x, a.y) / 1.5, 1.0)) * fade;
     vec3 c = mix(ground, grid, max(line, axis));
-    f_color = vec4(c * (0.72 + 0.28 * lit()), 1.0);
+    float occ = ao(vec3(0.0, 1.0, 0.0));
+    f_color = vec4(c * (0.72 * occ + 0.28 * lit() * mix(1.0, occ, AO_DIRECT)), 1.0);
 }
 """
 
@@ -224,6 +463,10 @@ out vec4 f_color;
 void main() { f_color = vec4(texelFetch(tex, ivec2(gl_FragCoord.xy), 0).rgb, 1.0); }
 """
 
+def _with_ao(fs: str) -> str:
+    return fs.replace("AO_FN", _AO_FN).replace("AO_DIRECT", repr(float(AO_DIRECT)))
+
+
 BLOCK_FLOATS = 9  # position, flat face normal, colour
 SHADOW_SIZE = 2048
 
@@ -262,7 +505,7 @@ class _BlockPool:
     range; a dropped block's range is zeroed (degenerate triangles draw nothing). So the whole
     scene is one draw call, and an idle frame uploads nothing."""
 
-    def __init__(self, ctx, progs, capacity: int = 1 << 14):
+    def __init__(self, ctx, progs, capacity: int = 1 << 14):  # progs: (colour, sun depth, AO pre-pass)
         self.ctx, self.progs = ctx, progs
         self.capacity = capacity
         self.buf = ctx.buffer(reserve=capacity * BLOCK_FLOATS * 4)
@@ -272,9 +515,10 @@ class _BlockPool:
         self.end = 0  # vertices in use, holes included
 
     def _vaos(self):
-        block, depth = self.progs
+        block, depth, gbuf = self.progs
         return (self.ctx.vertex_array(block, [(self.buf, "3f 3f 3f", "in_pos", "in_normal", "in_color")]),
-                self.ctx.vertex_array(depth, [(self.buf, "3f 24x", "in_pos")]))
+                self.ctx.vertex_array(depth, [(self.buf, "3f 24x", "in_pos")]),
+                self.ctx.vertex_array(gbuf, [(self.buf, "3f 3f 12x", "in_pos", "in_normal")]))
 
     def put(self, entity: int, data: np.ndarray) -> None:
         self.drop(entity)
@@ -334,21 +578,28 @@ class _BlockPool:
 class Renderer:
     """Offscreen renderer of an engine's blocks (see the module docstring)."""
 
-    def __init__(self, size: tuple[int, int] = DEFAULT_SIZE, samples: int = 4, ctx=None, shadows: bool = True):
+    def __init__(self, size: tuple[int, int] = DEFAULT_SIZE, samples: int = 4, ctx=None, shadows: bool = True,
+                 ao: bool = True):
         from buildingsketch.engine.render.guides import StrokeInk
 
         self.ctx = ctx if ctx is not None else get_context()
         self.size = (int(size[0]), int(size[1]))
         ctx = self.ctx
-        self._block_prog = ctx.program(vertex_shader=_BLOCK_VS, fragment_shader=_BLOCK_FS)
+        self._block_prog = ctx.program(vertex_shader=_BLOCK_VS, fragment_shader=_with_ao(_BLOCK_FS))
         self._depth_prog = ctx.program(vertex_shader=_DEPTH_VS, fragment_shader=_DEPTH_FS)
-        self._ground_prog = ctx.program(vertex_shader=_GROUND_VS, fragment_shader=_GROUND_FS)
+        self._ground_prog = ctx.program(vertex_shader=_GROUND_VS, fragment_shader=_with_ao(_GROUND_FS))
         self._guide_prog = ctx.program(vertex_shader=_GUIDE_VS, fragment_shader=_GUIDE_FS)
-        self._ground_vbo = ctx.buffer(reserve=6 * 3 * 4, dynamic=True)
-        self._ground_vao = ctx.vertex_array(self._ground_prog, [(self._ground_vbo, "3f", "in_pos")])
+        # ambient occlusion (see _SSAO_FS); `ao` off draws exactly the picture without it
+        self.ao = bool(ao)
+        self.ao_radius = AO_RADIUS
+        self._ao = _AmbientOcclusion(ctx, self.size)
+        self._ground_vbo = ctx.buffer(reserve=6 * 6 * 4, dynamic=True)  # position, normal (up)
+        self._ground_vao = ctx.vertex_array(self._ground_prog, [(self._ground_vbo, "3f 12x", "in_pos")])
+        self._ground_gbuf_vao = ctx.vertex_array(self._ao.gbuf_prog,
+                                                 [(self._ground_vbo, "3f 3f", "in_pos", "in_normal")])
         self._guide_vbo = ctx.buffer(reserve=1 << 16, dynamic=True)
         self._guide_vao = ctx.vertex_array(self._guide_prog, [(self._guide_vbo, "3f 4f", "in_pos", "in_color")])
-        self._pool = _BlockPool(ctx, (self._block_prog, self._depth_prog))
+        self._pool = _BlockPool(ctx, (self._block_prog, self._depth_prog, self._ao.gbuf_prog))
         self.shadows = bool(shadows)
         self._shadow_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
         self._shadow_tex.compare_func = "<="  # the shaders' sampler2DShadow compares; LINEAR: 2x2 PCF
@@ -391,6 +642,7 @@ class Renderer:
         self._preview_version = None  # the Shown.version in the preview buffer
         self._preview_vertices = 0
         self._view = None  # the last frame's view matrix (the preview label faces it)
+        self._proj = None  # and its projection (the SSAO pass projects its samples)
         self._handles_vbo = self._handles_vao = None  # Move mode's handles (see _draw_handles)
         self._handles_key = None
         self._handles_count = 0
@@ -456,7 +708,17 @@ class Renderer:
         ctx.disable(ctx.CULL_FACE)
         ctx.disable(ctx.BLEND)
         mvp_bytes = mvp.T.astype(np.float32).tobytes()  # GL wants column-major
+        view_bytes = self._view.T.astype(np.float32).tobytes()
         gp, bp = self._ground_prog, self._block_prog
+        use_ao = 1.0 if self.ao else 0.0
+        ao_scale = (self._ao.size[0] / self.size[0], self._ao.size[1] / self.size[1])
+        for prog in (gp, bp):
+            prog["view"].write(view_bytes)
+            prog["use_ao"].value = use_ao
+            prog["ao_map"].value = 2
+            prog["ao_normal"].value = 4
+            prog["ao_scale"].value = ao_scale
+            prog["ao_tol"].value = float(self.ao_radius)
         gp["mvp"].write(mvp_bytes)
         gp["light_mvp"].write(light_bytes)
         gp["step"].value = GRID_STEP
@@ -483,16 +745,19 @@ class Renderer:
         if engine is not None and getattr(engine.session, "mode", None) == "move":
             handles_key = (self._version, grabbed_handles(engine))
         scene_key = (self._version, mvp_bytes, light_bytes, use_shadows, float(h), float(cx), float(cz),
-                     tuple(float(v) for v in eye), handles_key)
+                     tuple(float(v) for v in eye), handles_key, self.ao, float(self.ao_radius))
         self.scene_cached = self.scene_cache and scene_key == self._scene_key
         if self.scene_cached:
             ctx.copy_framebuffer(self._fbo, self._scene_fbo)
             self._fbo.use()
         else:
-            ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
             quad = np.array([[cx - h, y, cz - h], [cx + h, y, cz - h], [cx + h, y, cz + h],
                              [cx - h, y, cz - h], [cx + h, y, cz + h], [cx - h, y, cz + h]], dtype=np.float32)
-            self._ground_vbo.write(quad.tobytes())
+            self._ground_vbo.write(np.concatenate([quad, np.tile(np.float32([0.0, 1.0, 0.0]), (6, 1))], axis=1).tobytes())
+            if self.ao:
+                self._ambient_occlusion(mvp_bytes, view_bytes)
+                self._fbo.use()
+            ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
             self._render(self._ground_vao, ctx.TRIANGLES, 6)
             # generated meshes are checked closed, consistently wound and outward
             # (engine/validity.py), so back faces are never seen: culling them halves the
@@ -536,6 +801,40 @@ class Renderer:
             self._resolve_now()
         self.frames += 1
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
+
+    def _ambient_occlusion(self, mvp_bytes: bytes, view_bytes: bytes) -> None:
+        """The AO map of this view, left bound to texture unit 2: the pre-pass (blocks and ground:
+        view-space positions and normals, half resolution), SSAO, then the blur."""
+        ctx, ao = self.ctx, self._ao
+        ao.gbuf_fbo.use()
+        ao.gbuf_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # w = 0: sky
+        ao.gbuf_prog["mvp"].write(mvp_bytes)
+        ao.gbuf_prog["view"].write(view_bytes)
+        self._render(self._ground_gbuf_vao, ctx.TRIANGLES, 6)
+        ctx.enable(ctx.CULL_FACE)
+        self._render(self._pool.vaos[2], ctx.TRIANGLES, self._pool.end)
+        ctx.disable(ctx.CULL_FACE)
+        ctx.disable(ctx.DEPTH_TEST)
+        ao.pos.use(location=3)
+        ao.normal.use(location=4)
+        ao.noise.use(location=5)
+        sp = ao.ssao_prog
+        sp["pos_tex"].value, sp["normal_tex"].value, sp["noise_tex"].value = 3, 4, 5
+        sp["proj"].write(self._proj.T.astype(np.float32).tobytes())
+        sp["radius"].value = float(self.ao_radius)
+        sp["bias"].value = float(self.ao_radius) * 0.03
+        sp["power"].value = AO_POWER
+        sp["ortho"].value = 1.0 if abs(self._proj[3, 3] - 1.0) < 1e-9 else 0.0
+        ao.raw_fbo.use()
+        self._render(ao.ssao_vao, ctx.TRIANGLES, 3)
+        ao.raw.use(location=6)
+        bl = ao.blur_prog
+        bl["ao_tex"].value, bl["pos_tex"].value, bl["normal_tex"].value = 6, 3, 4
+        bl["ao_tol"].value = float(self.ao_radius)
+        ao.result_fbo.use()
+        self._render(ao.blur_vao, ctx.TRIANGLES, 3)
+        ao.result.use(location=2)
+        ctx.enable(ctx.DEPTH_TEST)
 
     def _draw_handles(self, engine, key, mvp_bytes: bytes) -> None:
         """Move mode's handles, from their own buffer, rebuilt and uploaded only when the blocks
@@ -622,8 +921,10 @@ class Renderer:
             ctx.depth_func = "<="
             self._fbo.depth_mask = False
             bp["alpha"].value, bp["fade"].value = PREVIEW_ALPHA, PREVIEW_FADE
+            bp["use_ao"].value = 0.0  # the AO map is of the scene behind it
             self._render(self._preview_vao, ctx.TRIANGLES, self._preview_vertices)
             bp["alpha"].value, bp["fade"].value = 1.0, 0.0
+            bp["use_ao"].value = 1.0 if self.ao else 0.0
             self._fbo.depth_mask = True
             ctx.depth_func = "<"
             ctx.disable(ctx.BLEND)
@@ -705,6 +1006,8 @@ class Renderer:
         close = getattr(self.preview, "close", None)
         if close is not None:
             close()
+        self._ground_gbuf_vao.release()
+        self._ao.release()
         for obj in (self._ground_vao, self._ground_vbo, self._guide_vao, self._guide_vbo, self._block_prog,
                     self._ground_prog, self._guide_prog, self._depth_prog, self._shadow_fbo, self._shadow_tex):
             obj.release()
@@ -742,7 +1045,7 @@ class Renderer:
             lo, hi = self.bounds()
             centre = (lo + hi) / 2.0
             eye = self.camera.eye
-            self._view = self.camera.view
+            self._view, self._proj = self.camera.view, self.camera.proj
             return self.camera.proj @ self.camera.view, light, max(2.0, float(np.abs(eye).max()) * 3), centre, eye
         lo, hi = self.bounds()
         centre = (lo + hi) / 2.0
@@ -767,18 +1070,18 @@ class Renderer:
             proj = perspective(np.degrees(fovy), aspect, near, dist + ground_half * 2.0)
         else:
             raise ValueError(f"unknown view {view!r} (three_quarter or top)")
-        self._view = viewm
+        self._view, self._proj = viewm, proj
         return proj @ viewm, light, ground_half, centre, eye
 
 
-def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool = True) -> list[str]:
+def render_pngs(engine, out_dir, size: tuple[int, int] = DEFAULT_SIZE, top: bool = True, ao: bool = True) -> list[str]:
     """Render the engine's alive blocks to `render.png` (and `render_top.png`) in `out_dir`;
     returns the file names written. Raises RuntimeError when no EGL context can be made."""
     from buildingsketch.components import Transform
     from buildingsketch.engine.io.atomic import write_atomic
     from buildingsketch.engine.placement import pose
 
-    r = Renderer(size)
+    r = Renderer(size, ao=ao)
     try:
         for e, p in engine.blocks():
             r.update_block(e, p.mesh, True, wall=wall_kind(p.appearance), pose=pose(p, engine.component(e, Transform)))
