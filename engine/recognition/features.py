@@ -23,6 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
+try:  # np.interp's compiled core: the same numbers without the Python wrapper (called ~10 times per recognize())
+    from numpy._core.multiarray import interp as _interp
+except ImportError:  # pragma: no cover - another numpy layout
+    _interp = np.interp
+
 CLS_FEATURES = 11
 MAX_STROKES = 12
 MAX_POINTS = 100_000
@@ -79,7 +84,7 @@ def _resample(p: np.ndarray, n: int) -> np.ndarray:
     if s[-1] <= 0:
         return np.repeat(p[:1], n, axis=0)
     t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, p[:, k]) for k in range(3)], 1)
+    return np.stack([_interp(t, s, p[:, k]) for k in range(3)], 1)
 
 
 _TURN_K = (1, 3)
@@ -101,7 +106,7 @@ def _index_arrays(oc: tuple) -> tuple:
     oca = np.asarray(oc, dtype=np.int64)
     T = int(oca.sum())
     bnd = np.zeros(len(oc) + 1, dtype=np.int64)
-    np.cumsum(oca, out=bnd[1:])
+    np.add.accumulate(oca, out=bnd[1:])
     ar = np.arange(T)
     lo_b = bnd[:-1].repeat(oca)
     hi_b = (bnd[1:] - 1).repeat(oca)
@@ -126,13 +131,15 @@ DECLUTTER = (0.0025, 0.012)  # block size: at least 2.5 mm or 1.2% of the drawin
 
 
 def _median(d: np.ndarray) -> float:
-    """np.median of a finite 1-D array, bit for bit, without its per-call overhead."""
+    """np.median of a finite 1-D array, bit for bit, without its per-call overhead (partitions
+    `d` in place)."""
     n = len(d)
     h = n // 2
     if n % 2:
-        return float(np.partition(d, h)[h])
-    part = np.partition(d, (h - 1, h))
-    return float((part[h - 1] + part[h]) / 2)
+        d.partition(h)
+        return float(d[h])
+    d.partition((h - 1, h))
+    return float((d[h - 1] + d[h]) / 2)
 
 
 def _norms(D: np.ndarray) -> np.ndarray:
@@ -154,7 +161,9 @@ def _declutter(X, ext, sizes, starts, ends, sid):
         return X, sizes, starts, ends, sid
     # the hand's own progress per sample: over 8 samples, so that jitter (which does not grow
     # with the span) does not pass for motion
-    d = _norms(X[:, 8:] - X[:, :-8]) * 0.125
+    # (at most ~256 of them: the median of a spread subsample is as good, and N can be 10^4)
+    st = max(1, (N - 8) // 256)
+    d = _norms(X[:, 8::st] - X[:, :N - 8:st]) * 0.125
     want = max(DECLUTTER[0], DECLUTTER[1] * ext)
     m = int(want / max(_median(d), 1e-9))
     if m < 2:
@@ -163,7 +172,7 @@ def _declutter(X, ext, sizes, starts, ends, sid):
     local = np.arange(N) - starts[sid]
     nb = (sizes + m - 1) // m  # blocks per stroke
     boff = np.zeros(len(sizes), dtype=np.int64)
-    np.cumsum(nb[:-1], out=boff[1:])
+    np.add.accumulate(nb[:-1], out=boff[1:])
     gid = boff[sid] + local // m
     cnt = np.bincount(gid).astype(np.float64)
     out = np.empty((3, len(cnt)))
@@ -173,7 +182,7 @@ def _declutter(X, ext, sizes, starts, ends, sid):
     out[:, boff] = X[:, starts]
     out[:, boff + nb - 1] = X[:, ends]
     nst = boff
-    return out, nb, nst, nst + nb - 1, np.repeat(np.arange(len(sizes)), nb)
+    return out, nb, nst, nst + nb - 1, np.arange(len(sizes)).repeat(nb)
 
 
 def _uniform(X, sizes, starts, ends, sid):
@@ -185,7 +194,7 @@ def _uniform(X, sizes, starts, ends, sid):
         seg[starts[1:] - 1] = 0.0
     cs = np.empty(X.shape[1])
     cs[0] = 0.0
-    np.cumsum(seg, out=cs[1:])
+    np.add.accumulate(seg, out=cs[1:])
     lengths = cs[ends] - cs[starts]
     tot = float(lengths.sum())
     if tot <= 0:
@@ -195,15 +204,15 @@ def _uniform(X, sizes, starts, ends, sid):
     off = np.arange(n) * gap
     ii = np.arange(X.shape[1])
     xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # strictly increasing across strokes
-    nsid = np.repeat(np.arange(n), cnt)
+    nsid = np.arange(n).repeat(cnt)
     nst = np.zeros(n, dtype=np.int64)
-    np.cumsum(cnt[:-1], out=nst[1:])
+    np.add.accumulate(cnt[:-1], out=nst[1:])
     local = np.arange(int(cnt.sum())) - nst[nsid]
     frac = local / np.maximum(cnt - 1, 1)[nsid]
     tq = off[nsid] + lengths[nsid] * frac + starts[nsid] * 1e-12 + np.where(frac >= 1, (sizes - 1)[nsid] * 1e-12, 0.0)
     out = np.empty((3, len(tq)))
     for k in range(3):
-        out[k] = np.interp(tq, xp, X[k])
+        out[k] = _interp(tq, xp, X[k])
     return out, cnt, nst, nst + cnt - 1, nsid
 
 
@@ -235,9 +244,9 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     if ext < 1e-4:
         return None
     starts = np.zeros(n, dtype=np.int64)
-    np.cumsum(sizes[:-1], out=starts[1:])
+    np.add.accumulate(sizes[:-1], out=starts[1:])
     ends = starts + sizes - 1
-    sid = np.repeat(np.arange(n), sizes)
+    sid = np.arange(n).repeat(sizes)
     # invariance to sampling: first resample every stroke by arc length at one spacing for the
     # whole drawing (UNIFORM points in all), so a square given as its 5 corners, drawn with a
     # mouse at 60 Hz or tracked at 240 Hz looks the same to everything below
@@ -251,6 +260,9 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
         else:
             k = 0
         keep["top"] = X[:, starts[k]:ends[k] + 1].T
+        # every stroke, decluttered and resampled (200 points in all): enough for the checks on
+        # the strokes besides the outline, at a tenth of the raw samples' cost
+        keep["strokes"] = [X[:, a:b + 1].T for a, b in zip(starts.tolist(), ends.tolist())]
     # light smoothing against jitter: 5-point moving average within each stroke (about 2% of
     # the drawing's path length, whatever the input's sampling)
     ii = np.arange(N)
@@ -258,16 +270,16 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     hi = np.minimum(ii + 2, ends[sid])
     C = np.empty((3, N + 1))
     C[:, 0] = 0.0
-    np.cumsum(X, axis=1, out=C[:, 1:])
+    np.add.accumulate(X, axis=1, out=C[:, 1:])
     X = (C[:, hi + 1] - C[:, lo]) / (hi - lo + 1)
     seg = _norms(X[:, 1:] - X[:, :-1])
     seg[starts[1:] - 1] = 0.0  # no length across pen lifts
     cs = np.empty(N)
     cs[0] = 0.0
-    np.cumsum(seg, out=cs[1:])
+    np.add.accumulate(seg, out=cs[1:])
     lengths = cs[ends] - cs[starts]
     # order by mean height, top first (stable for ties)
-    order = np.argsort(-(np.add.reduceat(X[1], starts) / sizes), kind="stable") if n > 1 else np.zeros(1, np.int64)
+    order = (-(np.add.reduceat(X[1], starts) / sizes)).argsort(kind="stable") if n > 1 else np.zeros(1, np.int64)
     T = seq_len(n, seq)
     base = 4
     # points per stroke by length x curviness (path / chord, at most 4): a long straight
@@ -277,18 +289,18 @@ def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None =
     ws = float(wgt.sum())
     share = wgt / ws if ws > 0 else np.full(n, 1.0 / n)
     counts = base + np.floor(share * (T - base * n)).astype(np.int64)
-    counts[np.argmax(share)] += T - int(counts.sum())
+    counts[share.argmax()] += T - int(counts.sum())
     # one global, strictly increasing arc-length axis: stroke k lives in [off_k, off_k + L_k]
     gap = 1.0 + float(lengths.sum())
     off = np.arange(n) * gap
     xp = cs + (off - cs[starts])[sid] + ii * 1e-12  # tiny ramp: repeated points stay increasing
     oc = counts[order]
     bnd, frac, nb, const = _index_arrays(tuple(oc.tolist()))
-    rep = np.repeat(order, oc)
+    rep = order.repeat(oc)
     tq = off[rep] + lengths[rep] * frac + starts[rep] * 1e-12
     p = np.empty((T, 3))
     for k in range(3):
-        p[:, k] = np.interp(tq, xp, X[k])
+        p[:, k] = _interp(tq, xp, X[k])
     p -= p.sum(axis=0) * (1.0 / T)
     # yaw canonicalisation (principal horizontal axis -> +x), keeping Y up
     px, pz = p[:, 0], p[:, 2]

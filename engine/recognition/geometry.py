@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
-from buildingsketch.engine.recognition.features import declutter_stroke, outline_index
+from buildingsketch.engine.recognition.features import _interp, declutter_stroke, outline_index
 
 GEO_NAMES = (
     "flatness", "horizontal", "gap", "overshoot", "rect_fill", "rect_dist", "ell_mean", "ell_max",
@@ -58,13 +58,13 @@ def _resample(P: np.ndarray, n: int = RING + 1, seg: np.ndarray | None = None) -
         seg = np.sqrt(D.sum(axis=0))
     s = np.empty(P.shape[1])
     s[0] = 0.0
-    np.cumsum(seg, out=s[1:])
+    np.add.accumulate(seg, out=s[1:])
     L = s[-1]
     t = (_T if n == RING + 1 else np.arange(n, dtype=np.float64)) * (L / (n - 1))
     t[-1] = L
     out = np.empty((len(P), n))
     for k in range(len(P)):
-        out[k] = np.interp(t, s, P[k])
+        out[k] = _interp(t, s, P[k])
     return out
 
 
@@ -228,7 +228,7 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     # k-corner fits (below) start the ring at its sharpest turn: Douglas-Peucker keeps the first
     # point, which must not add a corner in the middle of a side
     turn4 = _turning(x, y, 4)
-    rot = (_AR + int(np.argmax(turn4))) % RING
+    rot = (_AR + int(turn4.argmax())) % RING
     x, y, turn4 = x[rot], y[rot], turn4[rot]
     closed = np.empty((RING + 1, 2))
     closed[:-1, 0], closed[:-1, 1] = x, y
@@ -257,7 +257,8 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     # corners from the turning at two arc-length scales (about 3% and 6% of the perimeter)
     for col, k in ((13, 4), (16, 8)):
         turn = turn4 if k == 4 else _turning(x, y, k)
-        pk = np.sort(_peaks(turn, k))
+        pk = _peaks(turn, k)
+        pk.sort()
         tot = float(turn.sum()) / (2 * k)  # a corner's turning is spread over ~2k points
         f[col] = float((pk > _DEG35).sum()) / 8
         f[col + 1] = float(pk[-4:].sum() / max(tot, 1e-9)) if len(pk) else 0.0

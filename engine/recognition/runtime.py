@@ -283,7 +283,7 @@ class Recognizer:
         if f is None or not self.names:
             return self._empty(st)
         e = self._sess.run(None, {self._in: f[None]})[0]
-        return self._decide(self.probabilities(e)[0], st, keep.get("top"))
+        return self._decide(self.probabilities(e)[0], st, keep)
 
     def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
         """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the
@@ -303,7 +303,9 @@ class Recognizer:
         p[self._mass_idx] = tot * q
         return p, geo
 
-    def _decide(self, p: np.ndarray, st=None, top=None) -> Prediction:
+    def _decide(self, p: np.ndarray, st=None, keep: dict | None = None) -> Prediction:
+        keep = keep or {}
+        top = keep.get("top")
         geo = None
         if st is not None:
             p, geo = self._second_opinion(p, st, top)
@@ -319,7 +321,7 @@ class Recognizer:
             # the enclosed area nearly cancels out: a loop that crosses itself (a figure 8)
             label, extra = None, "the outline crosses itself (a figure 8?): draw one simple loop for a mass"
         elif label in MASS_TYPES and st is not None and len(st) > 1:
-            extra = _not_downward(st)
+            extra = _not_downward(keep.get("strokes") or st)
             if extra:
                 label = None  # a mass is one outline plus downward strokes, nothing else
         if label is None and geo is None and st:
@@ -338,11 +340,11 @@ class Recognizer:
                 out[i] = self._empty(st)
             else:
                 feats.append(f)
-                idx.append((i, st, keep.get("top")))
+                idx.append((i, st, keep))
         if feats:
             P = self.probabilities(self.embed(feats))
-            for (i, st, top), p in zip(idx, P):
-                out[i] = self._decide(p, st, top)
+            for (i, st, keep), p in zip(idx, P):
+                out[i] = self._decide(p, st, keep)
         return out  # type: ignore[return-value]
 
     def segment(self, points, clean: bool = True) -> np.ndarray:
