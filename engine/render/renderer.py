@@ -215,8 +215,9 @@ void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
 # the texel's plane (its position and normal) along the point's view ray: at half resolution a
 # texel of ground seen at a grazing angle spans more depth than the radius, so its centre alone
 # darkens flat ground in bands; the plane alone, extended over a whole texel, puts a sliver
-# (a floor band's underside) in front of points it does not hide. The range check fades occluders much farther than the radius (a roof seen
-# in front of the ground far behind it darkens nothing). Sky and off-screen samples never occlude.
+# (a floor band's underside) in front of points it does not hide. Occluders more than the radius in front of
+# the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
+# the tower: no halo). Sky and off-screen samples never occlude.
 _SSAO_FS = """
 #version 330
 uniform sampler2D pos_tex;
@@ -258,7 +259,7 @@ void main() {
         vec4 q = texelFetch(pos_tex, k, 0);
         if (q.w < 0.5) continue;
         float z = min(plane_z(s, q.xyz, texelFetch(normal_tex, k, 0).xyz), q.z);
-        float range = smoothstep(0.0, 1.0, radius / max(abs(p.z - z), 1e-6));
+        float range = 1.0 - smoothstep(radius, 2.0 * radius, abs(p.z - z));
         occ += (z >= s.z + bias ? 1.0 : 0.0) * range;
     }
     f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), 0.0, 0.0, 1.0);
@@ -298,9 +299,9 @@ void main() {
 """
 
 AO_SAMPLES = 16
-AO_RADIUS = 0.015  # workspace metres (1.5 m at 1:100): wall-ground corners, eaves, window reveals
-AO_POWER = 1.5
-AO_DIRECT = 0.35   # how much of the AO also dims direct sunlight (1 = all of it, 0 = ambient only)
+AO_RADIUS = 0.04  # workspace metres (4 m at 1:100, a bit over a floor): wall-ground corners, eaves, window reveals
+AO_POWER = 2.0
+AO_DIRECT = 0.5    # how much of the AO also dims direct sunlight (1 = all of it, 0 = ambient only)
 AO_SEED = 11
 
 

@@ -1,0 +1,94 @@
+"""The renderer's screen-space ambient occlusion (engine/render/renderer.py): the inner corner
+where a block's wall meets the ground gets darker with AO, while open ground, the middle of a
+flat wall and the sky stay as they are without it; the picture is the same every frame.
+Skipped with the reason when no EGL context can be created on this machine."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from buildingsketch.engine.input.projection import Camera
+from buildingsketch.engine.palette import BACKGROUND_RGB
+from buildingsketch.engine.render import renderer as offscreen
+
+from conftest import box_mesh
+
+_ok, _why = offscreen.egl_available()
+pytestmark = pytest.mark.skipif(not _ok, reason=f"no headless GL: {_why}")
+
+SIZE = (320, 200)
+
+
+def _frame(r) -> np.ndarray:
+    r.draw(None)
+    return np.asarray(r.read_image().convert("RGB")).astype(float)
+
+
+def _at(img: np.ndarray, cam: Camera, point) -> np.ndarray:
+    """The mean colour of the 3x3 pixels around where `point` is seen."""
+    x, y = cam.to_pixel(point)
+    x, y = int(round(x)), int(round(y))
+    assert 1 <= x < SIZE[0] - 1 and 1 <= y < SIZE[1] - 1, f"{point} is off the picture"
+    return img[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3).mean(axis=0)
+
+
+@pytest.mark.parametrize("samples", [0, 4])
+def test_ao_darkens_the_wall_ground_corner_only(samples):
+    # a 10 cm brick block on the ground, seen from in front of its +z face (the app's camera view)
+    cam = Camera.looking_at((0.3, 0.25, 0.5), (0.0, 0.05, 0.0), width=SIZE[0], height=SIZE[1])
+    r = offscreen.Renderer(SIZE, samples=samples, ao=False)
+    r.camera, r.default_view = cam, "camera"
+    try:
+        r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.2, -0.05, 0.05), True)
+        off = _frame(r)
+        r.ao = True  # the switch alone redraws (the kept scene layer is not reused)
+        on = _frame(r)
+    finally:
+        r.release()
+
+    ground_corner = (0.0, 0.0, 0.056)  # on the ground, 6 mm in front of the wall
+    wall_corner = (0.0, 0.006, 0.05)   # on the wall, 6 mm above the ground
+    for p in (ground_corner, wall_corner):
+        assert _at(on, cam, p).mean() < _at(off, cam, p).mean() - 6, f"no AO at {p}"
+    # the points are what they say: brick red on the wall, grey ground in front of it
+    wall = _at(off, cam, wall_corner)
+    assert wall[0] > wall[2] + 30
+    g = _at(off, cam, ground_corner)
+    assert abs(g[0] - g[2]) < 25
+
+    # open ground well beyond the AO radius and the middle of the flat wall: no self-occlusion
+    for p in ((-0.3, 0.0, 0.2), (0.25, 0.0, -0.1), (0.0, 0.12, 0.05)):
+        assert np.abs(_at(on, cam, p) - _at(off, cam, p)).max() <= 2.0, f"AO changed {p}"
+    # the sky: untouched, no halo
+    sky = np.round(np.array(BACKGROUND_RGB) * 255)
+    assert np.abs(on[:4] - sky).max() <= 2 and np.abs(on[:4] - off[:4]).max() <= 1
+    # AO only ever darkens
+    assert (on.mean(axis=2) <= off.mean(axis=2) + 2).all()
+
+
+def test_ao_is_deterministic():
+    """A fixed kernel and noise texture: the same picture from frame to frame and renderer to
+    renderer (nothing random per frame)."""
+    imgs = []
+    for _ in range(2):
+        r = offscreen.Renderer(SIZE, samples=0)
+        assert r.ao  # on by default
+        r.scene_cache = False  # draw every frame, do not copy the kept layer
+        try:
+            r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.2, -0.05, 0.05), True)
+            r.update_block(2, box_mesh(0.06, 0.12, 0.0, 0.08, -0.04, 0.04), True)
+            imgs += [_frame(r), _frame(r)]
+        finally:
+            r.release()
+    for img in imgs[1:]:
+        assert np.array_equal(img, imgs[0])
+    r = offscreen.Renderer(SIZE, samples=0, ao=False)
+    try:
+        r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.2, -0.05, 0.05), True)
+        r.update_block(2, box_mesh(0.06, 0.12, 0.0, 0.08, -0.04, 0.04), True)
+        plain = _frame(r)
+    finally:
+        r.release()
+    # ... and it does something in the default 3/4 view (the headless PNGs): the gap between the
+    # two blocks and their feet are darker
+    assert (imgs[0].mean(axis=2) < plain.mean(axis=2) - 5).sum() > 50
