@@ -217,28 +217,49 @@ def prepare_parts(mesh: Mesh, origin=(0.0, 0.0, 0.0), scale: float = 1.0,
     box axis; the normal of a vertex is the angle-weighted mean over its smooth group (a planar
     face's group is its plane: a flat normal). Deterministic: same mesh, same arrays. Results
     are memoized by content (the CLI exports the same blocks as glb and then as OBJ)."""
-    origin = tuple(float(x) for x in np.asarray(origin, dtype=np.float64))
-    h = hashlib.blake2b(digest_size=16)
-    mesh.digest_update(h)
-    key = (h.digest(), origin, float(scale), float(crease_deg))
+    return prepare_many([(mesh, origin)], scale, crease_deg)[0]
+
+
+def prepare_many(meshes: list[tuple[Mesh, Any]], scale: float = 1.0,
+                 crease_deg: float = CREASE_DEG) -> list[list[Part]]:
+    """prepare_parts of each (mesh, origin), the same arrays; those not memoized are prepared
+    together, a batch of blocks per numpy pass (one pass per block costs more in numpy's
+    per-call overhead than in the arithmetic for blocks of a few thousand faces)."""
+    keys = []
+    for mesh, origin in meshes:
+        h = hashlib.blake2b(digest_size=16)
+        mesh.digest_update(h)
+        keys.append((h.digest(), tuple(float(x) for x in np.asarray(origin, dtype=np.float64)),
+                     float(scale), float(crease_deg)))
+    out: list = [None] * len(meshes)
+    with _PARTS_LOCK:
+        for i, key in enumerate(keys):
+            hit = _PARTS_CACHE.get(key)
+            if hit is not None:
+                _PARTS_CACHE.move_to_end(key)
+                out[i] = hit
+    todo = [i for i in range(len(meshes)) if out[i] is None]
+    batch: list[int] = []
+    for n, i in enumerate(todo):
+        batch.append(i)
+        # a batch of ~100k faces: past that numpy's overhead is paid off and memory grows
+        if n == len(todo) - 1 or sum(len(meshes[j][0].faces) for j in batch) >= 100_000:
+            for j, parts in zip(batch, _prepare_batch([(meshes[j][0], keys[j][1]) for j in batch], scale, crease_deg)):
+                out[j] = parts
+            batch = []
     global _PARTS_CACHED_FACES
     with _PARTS_LOCK:
-        hit = _PARTS_CACHE.get(key)
-        if hit is not None:
-            _PARTS_CACHE.move_to_end(key)
-            return hit
-    parts = _prepare_parts(mesh, origin, scale, crease_deg)
-    for p in parts:  # shared through the memo: read-only
-        for a in (p.positions, p.normals, p.uvs, p.indices, p.source):
-            a.flags.writeable = False
-    with _PARTS_LOCK:
-        if key not in _PARTS_CACHE:
-            _PARTS_CACHE[key] = parts
-            _PARTS_CACHED_FACES += len(mesh.faces)
-        while _PARTS_CACHED_FACES > _PARTS_CACHE_FACES and len(_PARTS_CACHE) > 1:
-            _, old = _PARTS_CACHE.popitem(last=False)
-            _PARTS_CACHED_FACES -= sum(len(p.indices) for p in old)
-    return parts
+        for i in todo:
+            for p in out[i]:  # shared through the memo: read-only
+                for a in (p.positions, p.normals, p.uvs, p.indices, p.source):
+                    a.flags.writeable = False
+            if keys[i] not in _PARTS_CACHE:
+                _PARTS_CACHE[keys[i]] = out[i]
+                _PARTS_CACHED_FACES += len(meshes[i][0].faces)
+            while _PARTS_CACHED_FACES > _PARTS_CACHE_FACES and len(_PARTS_CACHE) > 1:
+                _, old = _PARTS_CACHE.popitem(last=False)
+                _PARTS_CACHED_FACES -= sum(len(p.indices) for p in old)
+    return out
 
 
 _PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
@@ -255,34 +276,48 @@ def clear_cache() -> None:
         _PARTS_CACHED_FACES = 0
 
 
-def face_adjacency(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(pairs of faces sharing an edge (E, 2), that edge's two vertex ids (E, 2)), for edges
-    that exactly two faces share (as trimesh.graph.face_adjacency; numpy only, so an export
-    does not import trimesh)."""
+def _edge_pairs(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two edge slots (3 * face + k: the edge from corner k to corner k + 1) of each edge
+    that exactly two faces share, the lower slot first."""
     f = np.asarray(f, dtype=np.int64)
-    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    key = e[:, 0] * (int(f.max()) + 1) + e[:, 1]
-    order = np.argsort(key, kind="stable")
+    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+    key = np.minimum(a, b) * (int(f.max()) + 1) + np.maximum(a, b)
+    order = np.argsort(key)  # not stable (4x faster): a pair is put in slot order below
     ks = key[order]
     n = len(ks)
     eq = ks[1:] == ks[:-1]  # eq[i]: sorted edge i and i + 1 are the same edge
     two = eq.copy()  # ... and no third: neither i - 1 nor i + 2 is the same edge
     two[1:] &= ~eq[:-1]
     two[:-1] &= ~eq[1:]
-    i = order[:n - 1][two]
-    j = order[1:][two]
-    return np.stack([i // 3, j // 3], axis=1), e[i]
+    i, j = order[:n - 1][two], order[1:][two]
+    return np.minimum(i, j), np.maximum(i, j)
 
 
-def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[Part]:
+def face_adjacency(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs of faces sharing an edge (E, 2), that edge's two vertex ids (E, 2)), for edges
+    that exactly two faces share (as trimesh.graph.face_adjacency; numpy only, so an export
+    does not import trimesh)."""
+    f = np.asarray(f, dtype=np.int64)
+    i, j = _edge_pairs(f)
+    e = np.sort(np.stack([f.ravel()[i], f[:, [1, 2, 0]].ravel()[i]], axis=1), axis=1)
+    return np.stack([i // 3, j // 3], axis=1), e
+
+
+def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: float) -> list[list[Part]]:
+    """prepare_parts of several (mesh, origin) in one numpy pass: the blocks' vertices, faces
+    and corners laid end to end (no edge joins two blocks), smooth groups numbered block by
+    block, so each block's arrays come out as if it were prepared alone."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
 
-    if not len(mesh.faces):
-        return []
-    v = (mesh.vertices.astype(np.float64) - np.asarray(origin, dtype=np.float64)) * scale
-    f = mesh.faces.astype(np.int64)
-    mats = mesh.materials.astype(np.int64)
+    nv = np.array([len(m.vertices) for m, _ in items], dtype=np.int64)
+    nfs = np.array([len(m.faces) for m, _ in items], dtype=np.int64)
+    v_at, f_at = np.cumsum(nv) - nv, np.cumsum(nfs) - nfs
+    if not nfs.sum():
+        return [[] for _ in items]
+    v = np.concatenate([(m.vertices.astype(np.float64) - np.asarray(o, dtype=np.float64)) * scale for m, o in items])
+    f = np.concatenate([m.faces.astype(np.int64) + o for (m, _), o in zip(items, v_at)])
+    mats = np.concatenate([m.materials for m, _ in items]).astype(np.int64)
     nf = len(f)
     tri = v[f]  # (F, 3, 3)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -290,46 +325,69 @@ def _prepare_parts(mesh: Mesh, origin, scale: float, crease_deg: float) -> list[
     fn = n / np.where(ln > 0, ln, 1.0)[:, None]  # zero for degenerate faces
     axis = np.abs(fn).argmax(axis=1)
     proj = 2 * axis + (fn[np.arange(nf), axis] < 0)
-    # corner angles weight the face normals (independent of how a surface is triangulated)
+    # corner angles weight the face normals (independent of how a surface is triangulated);
+    # the edge into corner k is minus the edge out of corner k - 1
     e1 = np.roll(tri, -1, axis=1) - tri
-    e2 = np.roll(tri, 1, axis=1) - tri
-    cosang = np.einsum("fki,fki->fk", e1, e2) / np.maximum(
-        np.linalg.norm(e1, axis=2) * np.linalg.norm(e2, axis=2), 1e-300)
+    l1 = np.linalg.norm(e1, axis=2)
+    cosang = -np.einsum("fki,fki->fk", e1, np.roll(e1, 1, axis=1)) / np.maximum(l1 * np.roll(l1, 1, axis=1), 1e-300)
     ang = np.arccos(np.clip(cosang, -1.0, 1.0))  # (F, 3)
     # a smooth edge (same material, angle below the crease) joins the two faces' corners at
     # each of its ends; the corners' connected components are the smooth groups
-    adj, edges = face_adjacency(f)
-    fa, fb = adj[:, 0], adj[:, 1]
+    sa, sb = _edge_pairs(f)
+    fa, fb = sa // 3, sb // 3
     smooth = ((np.einsum("ij,ij->i", fn[fa], fn[fb]) > np.cos(np.radians(crease_deg)))
               & (mats[fa] == mats[fb]) & (ln[fa] > 0) & (ln[fb] > 0))
-    fa, fb, ed = fa[smooth], fb[smooth], edges[smooth]
-    rows = np.concatenate([3 * fa + (f[fa] == ed[:, k:k + 1]).argmax(axis=1) for k in (0, 1)])
-    cols = np.concatenate([3 * fb + (f[fb] == ed[:, k:k + 1]).argmax(axis=1) for k in (0, 1)])
+    sa, sb = sa[smooth], sb[smooth]
+    fv = f.ravel()
+
+    def ends(s):  # the corners of edge slot s at its lower and its higher vertex id
+        c0, c1 = s, s - s % 3 + (s + 1) % 3
+        low = fv[c0] < fv[c1]
+        return np.where(low, c0, c1), np.where(low, c1, c0)
+
+    rows, cols = np.concatenate(ends(sa)), np.concatenate(ends(sb))
     graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(3 * nf, 3 * nf))
-    ngroups, group = connected_components(graph, directed=False)
+    ngroups, group = connected_components(graph, directed=False)  # labels in order of lowest corner
     w = (fn[:, None, :] * ang[:, :, None]).reshape(-1, 3)
     gn = np.stack([np.bincount(group, weights=w[:, k], minlength=ngroups) for k in range(3)], axis=1)
     gl = np.linalg.norm(gn, axis=1)
     gn = np.where(gl[:, None] > 1e-12, gn / np.where(gl > 0, gl, 1.0)[:, None], np.array([0.0, 1.0, 0.0]))
-    # a vertex per (material, smooth group, box axis), sorted by material so each part is a
-    # contiguous run; a UV seam splits a smooth group but keeps its normal
-    cm, cp = np.repeat(mats, 3), np.repeat(proj, 3)
-    key = (cm * ngroups + group) * 6 + cp
-    uniq, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    # a vertex per (smooth group, box axis): a UV seam splits a group but keeps its normal. A
+    # group lies within one block and material and all its corners are at one vertex, so any
+    # corner stands for it. Vertices are sorted by (block, material, group, axis) so that
+    # each part is a contiguous run.
+    part_of = np.repeat(np.repeat(np.arange(len(items)), nfs) * 256 + mats, 3)  # materials are uint8
+    corner_key = group * 6 + np.repeat(proj, 3)
+    used = np.zeros(6 * ngroups, dtype=bool)
+    used[corner_key] = True
+    keys = np.flatnonzero(used)
+    group_part = np.empty(ngroups, dtype=np.int64)
+    group_part[group] = part_of
+    keys = keys[np.argsort(group_part[keys // 6] * (6 * ngroups) + keys)]  # distinct: any sort
+    vertex_of = np.empty(6 * ngroups, dtype=np.int64)
+    vertex_of[keys] = np.arange(len(keys))
+    inverse = vertex_of[corner_key]
+    rep = np.empty(len(keys), dtype=np.int64)
+    rep[inverse] = np.arange(3 * nf)
     inverse = inverse.reshape(-1, 3)
-    src_all = f.ravel()[first]
-    umat = uniq // (6 * ngroups)
-    parts = []
-    for mid in np.unique(mats):
-        lo, hi = np.searchsorted(umat, [mid, mid + 1])
-        src = src_all[lo:hi]
-        pos = v[src]
-        parts.append(Part(
-            material=int(mid), positions=pos.astype(np.float32),
-            normals=gn[group[first[lo:hi]]].astype(np.float32),
-            uvs=box_uv(pos, uniq[lo:hi] % 6).astype(np.float32),
-            indices=(inverse[mats == mid] - lo).astype(np.uint32), source=src))
-    return parts
+    src_all = fv[rep]
+    pos_all = v[src_all]
+    normals_all = gn[keys // 6].astype(np.float32)
+    uvs_all = box_uv(pos_all, keys % 6).astype(np.float32)
+    pos_all = pos_all.astype(np.float32)
+    upart = group_part[keys // 6]
+    out = []
+    for bi, (mesh, _) in enumerate(items):
+        fs = slice(f_at[bi], f_at[bi] + nfs[bi])
+        bm, binv = mats[fs], inverse[fs]
+        parts = []
+        for mid in np.unique(bm):
+            lo, hi = np.searchsorted(upart, [bi * 256 + mid, bi * 256 + mid + 1])
+            parts.append(Part(
+                material=int(mid), positions=pos_all[lo:hi], normals=normals_all[lo:hi], uvs=uvs_all[lo:hi],
+                indices=(binv[bm == mid] - lo).astype(np.uint32), source=src_all[lo:hi] - v_at[bi]))
+        out.append(parts)
+    return out
 
 
 # -- glTF ------------------------------------------------------------------------------------
@@ -389,9 +447,10 @@ def meshes_to_glb_bytes(items: Iterable, scale: float = 1.0, crease_deg: float =
         return mat_index[key]
 
     origins = [_origin(b) for b in blocks]
+    block_parts = prepare_many([(b.mesh, o) for b, o in zip(blocks, origins)], scale, crease_deg)
     for i, b in enumerate(blocks):
         prims = []
-        for part in prepare_parts(b.mesh, origins[i], scale, crease_deg):
+        for part in block_parts[i]:
             a_pos = accessor(part.positions, 5126, "VEC3", 34962, bounds=True)
             a_nrm = accessor(part.normals, 5126, "VEC3", 34962)
             a_uv = accessor(part.uvs, 5126, "VEC2", 34962)
@@ -469,7 +528,7 @@ def _chunk_table(pad: bool, zero: str) -> np.ndarray:
     return np.frombuffer(b"".join(txt), dtype=np.uint8).reshape(1000, 3)
 
 
-# rows [0, 1000): a chunk with no digit before it; [1000, 2000): one after a non-zero chunk
+# rows [0, 1000): a chunk with no digit before it; [1000, 2000): one with digits before it
 _CHUNK_FIRST = np.concatenate([_chunk_table(False, ""), _chunk_table(True, "")])
 _CHUNK_LAST = np.concatenate([_chunk_table(False, "0"), _chunk_table(True, "")])  # 0 prints "0"
 _PAD3 = _chunk_table(True, "")
@@ -481,11 +540,11 @@ def _int_field(x: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=np.int64)
     chunks = max(1, (len(str(int(x.max()))) + 2) // 3) if len(x) else 1
     out = np.empty((len(x), 3 * chunks), dtype=np.uint8)
-    started = np.zeros(len(x), dtype=np.int64)  # 1000 once a non-zero chunk was printed
     for k in range(chunks):
-        c = x // 10 ** (3 * (chunks - 1 - k)) % 1000
-        out[:, 3 * k:3 * k + 3] = (_CHUNK_LAST if k == chunks - 1 else _CHUNK_FIRST)[c + started]
-        started |= np.where(c > 0, 1000, 0)
+        unit = 10 ** (3 * (chunks - 1 - k))
+        # zero-padded where a digit comes before the chunk
+        c = x // unit % 1000 + np.where(x >= 1000 * unit, 1000, 0)
+        out[:, 3 * k:3 * k + 3] = (_CHUNK_LAST if k == chunks - 1 else _CHUNK_FIRST).take(c, axis=0)
     return out
 
 
@@ -501,8 +560,8 @@ def _fixed_field(x: np.ndarray) -> np.ndarray:
     out[:, 0] = np.where(np.signbit(x), 45, 0)  # '-'
     out[:, 1:-7] = w
     out[:, -7] = 46  # '.'
-    out[:, -6:-3] = _PAD3[frac // 1000]
-    out[:, -3:] = _PAD3[frac % 1000]
+    out[:, -6:-3] = _PAD3.take(frac // 1000, axis=0)
+    out[:, -3:] = _PAD3.take(frac % 1000, axis=0)
     return out
 
 
@@ -531,31 +590,24 @@ def _unique_rows(a: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarr
     nb = int(block[-1]) + 1 if len(block) else 0
     if not len(a):
         return a, np.zeros(0, dtype=np.int64), np.zeros(nb, dtype=np.int64)
-    # rows as bits (as a void view would compare them), packed into two uint64 words: sorting
-    # those is several times faster than numpy's sort of a void dtype
-    bits = np.zeros((len(a), 4), dtype=np.uint32)
-    bits[:, :a.shape[1]] = a.view(np.uint32)
-    k = bits.view(np.uint64)  # (N, 2)
-    order = np.lexsort((k[:, 1], k[:, 0], block))  # stable: within equal rows, first use first
-    ks, bs = k[order], block[order]
-    new = np.empty(len(a), dtype=bool)
-    new[0] = True
-    new[1:] = (ks[1:] != ks[:-1]).any(axis=1) | (bs[1:] != bs[:-1])
-    group = np.cumsum(new) - 1
-    first = order[new]  # each distinct row's first use
-    inverse = np.empty(len(a), dtype=np.int64)
-    inverse[order] = group
-    by_use = np.argsort(first, kind="stable")  # number them in order of first use
+    # dense ids of equal (block, row) pairs, one 32-bit column at a time: each step's id and
+    # column fit one int64 key (np.unique of int64 is far faster than of rows)
+    ids = np.asarray(block, dtype=np.int64)
+    for col in a.view(np.uint32).T:
+        ids = np.unique((ids << 32) | col, return_inverse=True)[1].reshape(-1)
+    first = np.full(int(ids.max()) + 1, len(a), dtype=np.int64)
+    np.minimum.at(first, ids, np.arange(len(a)))  # each distinct row's first use
+    by_use = np.argsort(first)  # number them in order of first use (all different: any sort)
     rank = np.empty_like(by_use)
     rank[by_use] = np.arange(len(by_use))
-    return a[first[by_use]], rank[inverse], np.bincount(block[first], minlength=nb)
+    return a[first[by_use]], rank[ids], np.bincount(block[first], minlength=nb)
 
 
 def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) -> tuple[bytes, str]:
     """meshes_to_obj_text's OBJ as UTF-8 bytes (write_obj writes them as they are), and the MTL."""
     head = f"# {GENERATOR} model, real-world metres, Y up (model scale {scale:g})\nmtllib {mtllib}\n"
-    blocks = [(b, prepare_parts(b.mesh, _origin(b), scale, crease_deg)) for b in map(_as_block, items)
-              if b.mesh is not None and len(b.mesh.faces)]
+    blocks = [b for b in map(_as_block, items) if b.mesh is not None and len(b.mesh.faces)]
+    blocks = list(zip(blocks, prepare_many([(b.mesh, _origin(b)) for b in blocks], scale, crease_deg)))
     keys: dict[str, tuple[str, int, str]] = {}
     for b, parts in blocks:
         for part in parts:
