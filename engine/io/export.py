@@ -303,6 +303,12 @@ def face_adjacency(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([i // 3, j // 3], axis=1), e
 
 
+def _length(a: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(a, axis=-1) of 3-vectors: the same sum in the same order, without the
+    generic reduction over 3 items (4x slower)."""
+    return np.sqrt(a[..., 0] * a[..., 0] + a[..., 1] * a[..., 1] + a[..., 2] * a[..., 2])
+
+
 def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: float) -> list[list[Part]]:
     """prepare_parts of several (mesh, origin) in one numpy pass: the blocks' vertices, faces
     and corners laid end to end (no edge joins two blocks), smooth groups numbered block by
@@ -321,14 +327,14 @@ def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: fl
     nf = len(f)
     tri = v[f]  # (F, 3, 3)
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    ln = np.linalg.norm(n, axis=1)
+    ln = _length(n)
     fn = n / np.where(ln > 0, ln, 1.0)[:, None]  # zero for degenerate faces
     axis = np.abs(fn).argmax(axis=1)
     proj = 2 * axis + (fn[np.arange(nf), axis] < 0)
     # corner angles weight the face normals (independent of how a surface is triangulated);
     # the edge into corner k is minus the edge out of corner k - 1
     e1 = np.roll(tri, -1, axis=1) - tri
-    l1 = np.linalg.norm(e1, axis=2)
+    l1 = _length(e1)
     cosang = -np.einsum("fki,fki->fk", e1, np.roll(e1, 1, axis=1)) / np.maximum(l1 * np.roll(l1, 1, axis=1), 1e-300)
     ang = np.arccos(np.clip(cosang, -1.0, 1.0))  # (F, 3)
     # a smooth edge (same material, angle below the crease) joins the two faces' corners at
@@ -350,7 +356,7 @@ def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: fl
     ngroups, group = connected_components(graph, directed=False)  # labels in order of lowest corner
     w = (fn[:, None, :] * ang[:, :, None]).reshape(-1, 3)
     gn = np.stack([np.bincount(group, weights=w[:, k], minlength=ngroups) for k in range(3)], axis=1)
-    gl = np.linalg.norm(gn, axis=1)
+    gl = _length(gn)
     gn = np.where(gl[:, None] > 1e-12, gn / np.where(gl > 0, gl, 1.0)[:, None], np.array([0.0, 1.0, 0.0]))
     # a vertex per (smooth group, box axis): a UV seam splits a group but keeps its normal. A
     # group lies within one block and material and all its corners are at one vertex, so any
