@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import struct
 import threading
@@ -51,6 +52,11 @@ DROPPED_KEYS = frozenset({"model_scale", "floor_height_m"})
 
 def _jsonable(v: Any) -> Any:
     """Params may hold numpy values or tuples: make them plain JSON."""
+    t = type(v)
+    if t is str or t is int or t is bool or v is None:  # most leaves: answered first
+        return v
+    if t is float:
+        return v if math.isfinite(v) else None
     if isinstance(v, dict):
         return {str(k): _jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
@@ -423,19 +429,25 @@ def meshes_to_glb_bytes(items: Iterable, scale: float = 1.0, crease_deg: float =
     extras and costs more than the geometry for a 100-block scene."""
     blocks = [b for b in map(_as_block, items) if b.mesh is not None and len(b.mesh.faces)]
     parent = _tree_order(blocks)
-    blob = bytearray()
+    blob: list = []  # the BIN chunk's pieces, joined once
+    size = 0
     buffer_views, accessors, materials, meshes, nodes = [], [], [], [], []
     mat_index: dict[str, int] = {}
 
     def accessor(arr: np.ndarray, ctype: int, typ: str, target: int, bounds: bool = False) -> int:
-        blob.extend(b"\0" * (-len(blob) % 4))
-        data = np.ascontiguousarray(arr).tobytes()
-        buffer_views.append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data), "target": target})
-        blob.extend(data)
+        nonlocal size
+        pad = -size % 4
+        if pad:
+            blob.append(b"\0" * pad)
+            size += pad
+        data = np.ascontiguousarray(arr)
+        buffer_views.append({"buffer": 0, "byteOffset": size, "byteLength": data.nbytes, "target": target})
+        blob.append(data)
+        size += data.nbytes
         acc = {"bufferView": len(buffer_views) - 1, "componentType": ctype, "count": int(arr.shape[0]), "type": typ}
         if bounds:
-            acc["min"] = [float(x) for x in arr.min(axis=0)]
-            acc["max"] = [float(x) for x in arr.max(axis=0)]
+            acc["min"] = arr.min(axis=0).tolist()
+            acc["max"] = arr.max(axis=0).tolist()
         accessors.append(acc)
         return len(accessors) - 1
 
@@ -483,20 +495,26 @@ def meshes_to_glb_bytes(items: Iterable, scale: float = 1.0, crease_deg: float =
                    ("accessors", accessors), ("bufferViews", buffer_views)):
         if lst:
             doc[k] = lst
-    blob.extend(b"\0" * (-len(blob) % 4))
-    if blob:
-        doc["buffers"] = [{"byteLength": len(blob)}]
-    return _glb(doc, bytes(blob))
+    if -size % 4:
+        blob.append(b"\0" * (-size % 4))
+        size += -size % 4
+    if size:
+        doc["buffers"] = [{"byteLength": size}]
+    return _glb(doc, blob)
 
 
-def _glb(doc: dict, blob: bytes) -> bytes:
-    """GLB container: JSON chunk padded with spaces, BIN chunk (if any) padded with zeros."""
+def _glb(doc: dict, blob: list) -> bytes:
+    """GLB container: JSON chunk padded with spaces, BIN chunk (if any: `blob`, pieces of a
+    length that is a multiple of 4) padded with zeros. Built with one join: the BIN chunk is
+    most of the file."""
     js = json.dumps(doc, separators=(",", ":")).encode("utf-8")
     js += b" " * (-len(js) % 4)
-    chunks = struct.pack("<I4s", len(js), b"JSON") + js
-    if blob:
-        chunks += struct.pack("<I4s", len(blob), b"BIN\0") + blob
-    return struct.pack("<4sII", b"glTF", 2, 12 + len(chunks)) + chunks
+    size = sum(memoryview(b).nbytes for b in blob)
+    out = [b"", struct.pack("<I4s", len(js), b"JSON"), js]
+    if size:
+        out += [struct.pack("<I4s", size, b"BIN\0"), *blob]
+    out[0] = struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(js) + (8 + size if size else 0))
+    return b"".join(out)
 
 
 def write_glb(engine, path) -> None:
