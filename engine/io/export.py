@@ -566,8 +566,9 @@ def _int_field(x: np.ndarray) -> np.ndarray:
     out = np.empty((len(x), 3 * chunks), dtype=np.uint8)
     for k in range(chunks):
         unit = 10 ** (3 * (chunks - 1 - k))
-        # zero-padded where a digit comes before the chunk
-        c = x // unit % 1000 + np.where(x >= 1000 * unit, 1000, 0)
+        c = x // unit if unit > 1 else x
+        if k:  # below the first chunk: zero-padded where a digit comes before it
+            c = c % 1000 + (x >= 1000 * unit) * 1000
         out[:, 3 * k:3 * k + 3] = (_CHUNK_LAST if k == chunks - 1 else _CHUNK_FIRST).take(c, axis=0)
     return out
 
@@ -578,14 +579,17 @@ def _fixed_field(x: np.ndarray) -> np.ndarray:
     correctly rounded digit (1e-6 m: far below any meaning). Like '%.6f', -0.0 and tiny
     negatives print '-0.000000'."""
     x = np.asarray(x, dtype=np.float64)
-    whole, frac = np.divmod(np.rint(np.abs(x) * 1e6).astype(np.int64), 1_000_000)
+    micro = np.rint(np.abs(x) * 1e6).astype(np.int64)
+    whole = micro // 1_000_000
+    frac = micro - whole * 1_000_000
+    high = frac // 1000
     w = _int_field(whole)
     out = np.empty((len(x), w.shape[1] + 8), dtype=np.uint8)
     out[:, 0] = np.where(np.signbit(x), 45, 0)  # '-'
     out[:, 1:-7] = w
     out[:, -7] = 46  # '.'
-    out[:, -6:-3] = _PAD3.take(frac // 1000, axis=0)
-    out[:, -3:] = _PAD3.take(frac % 1000, axis=0)
+    out[:, -6:-3] = _PAD3.take(high, axis=0)
+    out[:, -3:] = _PAD3.take(frac - high * 1000, axis=0)
     return out
 
 
