@@ -99,12 +99,14 @@ _AO_FN = """
 // fragment's surface count: its depth (a texel of a nearer or farther surface would draw a halo)
 // and, where any such texel has it, its normal (a wall pixel must not take the AO of the sliver of
 // ledge beside it); none of them: no AO
-uniform sampler2D ao_map;
+uniform sampler2D ao_map;     // (ao, packed view distance; 0 for the sky)
 uniform sampler2D ao_normal;  // the pre-pass's view-space normals
 uniform mat4 view;
 uniform float use_ao;
 uniform vec2 ao_scale;  // AO map texels per framebuffer pixel
 uniform float ao_tol;   // depth difference that counts as another surface
+uniform float depth_far;
+AO_PACK
 float ao(vec3 n) {
     if (use_ao < 0.5) return 1.0;
     vec3 nv = mat3(view) * n;
@@ -118,10 +120,11 @@ float ao(vec3 n) {
             ivec2 q = clamp(b + ivec2(i, j), ivec2(0), hi);
             vec4 a = texelFetch(ao_map, q, 0);
             float w = (i == 0 ? 1.0 - f.x : f.x) * (j == 0 ? 1.0 - f.y : f.y) + 1e-3;
-            w *= a.z * max(1.0 - abs(a.y - v_depth) / ao_tol, 0.0);
+            float dz = abs(unpack_depth(a.yzw) * depth_far + v_depth);
+            w *= is_geometry(a.yzw) ? max(1.0 - dz / ao_tol, 0.0) : 0.0;
             sum += w * a.x;
             wsum += w;
-            float nw = dot(texelFetch(ao_normal, q, 0).xyz, nv) > 0.9 ? w : 0.0;
+            float nw = dot(texelFetch(ao_normal, q, 0).xyz * 2.0 - 1.0, nv) > 0.9 ? w : 0.0;
             nsum += nw * a.x;
             nwsum += nw;
         }
@@ -173,8 +176,23 @@ void main() { }
 """
 
 # -- ambient occlusion (screen space, half resolution) -------------------------------------------
-# Pre-pass: the blocks and the ground into a half-resolution buffer of view-space positions and
-# normals (w = 1 where there is geometry, 0 for the sky).
+# Every AO texture is 8 bits a channel: on llvmpipe a texel fetch from a float texture costs about
+# three times one from RGBA8, and the fetches are these passes' cost. A view distance is packed
+# into three channels (24 bits of distance / depth_far: micrometres at the 100 m far plane).
+_AO_PACK = """
+vec3 pack_depth(float v) {
+    uint d = uint(clamp(v, 0.0, 1.0) * 16777215.0 + 0.5);
+    return vec3(float(d >> 16u), float((d >> 8u) & 255u), float(d & 255u)) / 255.0;
+}
+float unpack_depth(vec3 c) {
+    uvec3 b = uvec3(c * 255.0 + 0.5);
+    return float((b.x << 16u) | (b.y << 8u) | b.z) / 16777215.0;
+}
+bool is_geometry(vec3 c) { return c != vec3(0.0); }  // the sky is cleared to 0
+"""
+
+# Pre-pass: the blocks and the ground into a half-resolution buffer of view distances (alpha 1
+# where there is geometry, 0 for the sky) and view-space normals.
 _GBUF_VS = """
 #version 330
 uniform mat4 mvp;
@@ -192,13 +210,15 @@ void main() {
 
 _GBUF_FS = """
 #version 330
+uniform float depth_far;
 in vec3 v_pos;
 in vec3 v_normal;
-layout(location = 0) out vec4 f_pos;
+layout(location = 0) out vec4 f_depth;
 layout(location = 1) out vec4 f_normal;
+AO_PACK
 void main() {
-    f_pos = vec4(v_pos, 1.0);
-    f_normal = vec4(normalize(v_normal), 0.0);
+    f_depth = vec4(pack_depth(-v_pos.z / depth_far), 1.0);
+    f_normal = vec4(normalize(v_normal) * 0.5 + 0.5, 1.0);
 }
 """
 
@@ -211,16 +231,14 @@ void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
 # Hemisphere SSAO (Crytek / Chapman style): a fixed kernel of points in the hemisphere about the
 # normal, turned per pixel by a tiled 4x4 noise texture (both from a seeded RNG, so every frame
 # and every run is the same); a point is occluded where the surface seen at its screen position
-# is in front of it. That surface's depth is the farther of the texel centre's and the depth of
-# the texel's plane (its position and normal) along the point's view ray: at half resolution a
-# texel of ground seen at a grazing angle spans more depth than the radius, so its centre alone
-# darkens flat ground in bands; the plane alone, extended over a whole texel, puts a sliver
-# (a floor band's underside) in front of points it does not hide. Occluders more than the radius in front of
+# is in front of it. A surface on p's own plane never occludes (at half resolution a texel of
+# ground seen at a grazing angle spans more depth than the radius: compared by its centre's depth,
+# flat ground would darken itself in bands). Occluders more than the radius in front of
 # the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
 # the tower: no halo). Sky and off-screen samples never occlude.
 _SSAO_FS = """
 #version 330
-uniform sampler2D pos_tex;
+uniform sampler2D depth_tex;
 uniform sampler2D normal_tex;
 uniform sampler2D noise_tex;
 uniform vec3 kernel[AO_SAMPLES];
@@ -229,25 +247,44 @@ uniform float radius;
 uniform float bias;
 uniform float ortho;  // 1: an orthographic projection (view rays parallel to -z)
 uniform float power;  // contrast: > 1 darkens the occluded parts more
-out vec4 f_ao;
-// the depth, along the view ray through s, of the plane through q with normal m
-float plane_z(vec3 s, vec3 q, vec3 m) {
-    if (ortho > 0.5) return abs(m.z) > 1e-3 ? q.z - (m.x * (s.x - q.x) + m.y * (s.y - q.y)) / m.z : q.z;
-    float den = dot(m, s);
-    return abs(den) > 1e-6 * length(s) ? s.z * dot(m, q) / den : q.z;
+uniform float depth_far;
+uniform vec2 ray_a;  // texel -> view-space x, y: (ray_a * k + ray_b), times the distance unless ortho
+uniform vec2 ray_b;
+out vec4 f_ao;  // (ao, p's packed view distance; 0 for the sky): what the blur reads
+AO_PACK
+vec2 size;
+// the view-space position of what texel k shows, from its packed distance c
+vec3 view_pos(ivec2 k, vec3 c) {
+    float d = unpack_depth(c) * depth_far;
+    return vec3((ray_a * vec2(k) + ray_b) * mix(d, 1.0, ortho), -d);
+}
+// Whether everything seen around p (4 texels at the radius, on the screen) lies on p's plane or
+// is sky: then (but for something thin between them) nothing can occlude p and the kernel is
+// skipped. Open ground and the middle of a flat wall, most of a frame, cost 6 fetches.
+const vec2 RING[4] = vec2[4](vec2(1.0, 0.0), vec2(0.0, 1.0), vec2(-1.0, 0.0), vec2(0.0, -1.0));
+bool flat_around(ivec2 c, vec3 p, vec3 n, ivec2 hi) {
+    float px = radius * proj[1][1] * 0.5 * size.y / mix(max(-p.z, 1e-6), 1.0, ortho);
+    for (int i = 0; i < 4; i++) {
+        ivec2 k = clamp(c + ivec2(RING[i] * px + 0.5), ivec2(0), hi);
+        vec4 Q = texelFetch(depth_tex, k, 0);
+        if (Q.a > 0.5 && abs(dot(n, view_pos(k, Q.rgb) - p)) > bias) return false;
+    }
+    return true;
 }
 void main() {
     ivec2 c = ivec2(gl_FragCoord.xy);
-    vec4 P = texelFetch(pos_tex, c, 0);
-    if (P.w < 0.5) { f_ao = vec4(1.0); return; }
-    vec3 p = P.xyz;
-    vec3 n = texelFetch(normal_tex, c, 0).xyz;
-    vec3 r = texelFetch(noise_tex, c & 3, 0).xyz;
+    size = vec2(textureSize(depth_tex, 0));
+    ivec2 hi = ivec2(size) - 1;
+    vec4 D = texelFetch(depth_tex, c, 0);
+    if (D.a < 0.5) { f_ao = vec4(1.0, 0.0, 0.0, 0.0); return; }
+    vec3 p = view_pos(c, D.rgb);
+    vec3 n = normalize(texelFetch(normal_tex, c, 0).xyz * 2.0 - 1.0);
+    if (flat_around(c, p, n, hi)) { f_ao = vec4(1.0, D.rgb); return; }
+    vec3 r = texelFetch(noise_tex, c & 3, 0).xyz * 2.0 - 1.0;
     vec3 t = r - n * dot(r, n);
     if (dot(t, t) < 1e-6) t = abs(n.x) < 0.9 ? vec3(1.0, 0.0, 0.0) - n * n.x : vec3(0.0, 1.0, 0.0) - n * n.y;
     t = normalize(t);
     mat3 tbn = mat3(t, cross(n, t), n);
-    vec2 size = vec2(textureSize(pos_tex, 0));
     float occ = 0.0;
     for (int i = 0; i < AO_SAMPLES; i++) {
         vec3 s = p + tbn * kernel[i] * radius;
@@ -256,45 +293,48 @@ void main() {
         vec2 uv = o.xy / o.w * 0.5 + 0.5;
         if (uv.x < 0.0 || uv.y < 0.0 || uv.x >= 1.0 || uv.y >= 1.0) continue;
         ivec2 k = ivec2(uv * size);
-        vec4 q = texelFetch(pos_tex, k, 0);
-        if (q.w < 0.5) continue;
-        float z = min(plane_z(s, q.xyz, texelFetch(normal_tex, k, 0).xyz), q.z);
-        float range = 1.0 - smoothstep(radius, 2.0 * radius, abs(p.z - z));
-        occ += (z >= s.z + bias ? 1.0 : 0.0) * range;
+        vec4 Q = texelFetch(depth_tex, k, 0);
+        if (Q.a < 0.5) continue;  // sky
+        vec3 q = view_pos(k, Q.rgb);
+        if (abs(dot(n, q - p)) < bias) continue;  // p's own plane
+        float range = 1.0 - smoothstep(radius, 2.0 * radius, abs(p.z - q.z));
+        occ += (q.z >= s.z + bias ? 1.0 : 0.0) * range;
     }
-    f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), 0.0, 0.0, 1.0);
+    f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), D.rgb);
 }
 """
 
-# A 4x4 box blur (exactly one noise tile, so the noise pattern averages out) over the texels of the
-# same surface (depth within ao_tol, normal within ~25 degrees): AO never bleeds across a
-# silhouette, nor from a ledge's top into the wall above it. Out: (ao, view-space z,
-# geometry flag), what the scene shaders' upsampling (AO_FN) reads.
+# A 4x4 box blur (exactly one noise tile, so the noise pattern averages out; in two passes, 4 texels
+# across then 4 down) over the texels of the same surface (depth within ao_tol, normal within ~25
+# degrees): AO never bleeds across a silhouette, nor from a ledge's top into the wall above it.
+# In and out the SSAO pass's layout.
 _AO_BLUR_FS = """
 #version 330
 uniform sampler2D ao_tex;
-uniform sampler2D pos_tex;
 uniform sampler2D normal_tex;
 uniform float ao_tol;
+uniform float depth_far;
+uniform ivec2 dir;  // (1, 0) across, (0, 1) down
 out vec4 f_ao;
+AO_PACK
 void main() {
     ivec2 c = ivec2(gl_FragCoord.xy);
-    vec4 P = texelFetch(pos_tex, c, 0);
-    if (P.w < 0.5) { f_ao = vec4(1.0, 0.0, 0.0, 1.0); return; }
-    vec3 n = texelFetch(normal_tex, c, 0).xyz;
-    ivec2 hi = textureSize(pos_tex, 0) - 1;
+    vec4 A = texelFetch(ao_tex, c, 0);
+    if (!is_geometry(A.yzw)) { f_ao = A; return; }
+    float z = unpack_depth(A.yzw) * depth_far;
+    vec3 n = texelFetch(normal_tex, c, 0).xyz * 2.0 - 1.0;
+    ivec2 hi = textureSize(ao_tex, 0) - 1;
     float sum = 0.0, wsum = 0.0;
-    for (int y = -2; y < 2; y++) {
-        for (int x = -2; x < 2; x++) {
-            ivec2 q = clamp(c + ivec2(x, y), ivec2(0), hi);
-            vec4 Q = texelFetch(pos_tex, q, 0);
-            bool same = abs(Q.z - P.z) < ao_tol && dot(texelFetch(normal_tex, q, 0).xyz, n) > 0.9;
-            float w = Q.w * (same ? 1.0 : 0.0);
-            sum += w * texelFetch(ao_tex, q, 0).r;
-            wsum += w;
-        }
+    for (int i = -2; i < 2; i++) {
+        ivec2 q = clamp(c + dir * i, ivec2(0), hi);
+        vec4 Q = texelFetch(ao_tex, q, 0);
+        bool same = is_geometry(Q.yzw) && abs(unpack_depth(Q.yzw) * depth_far - z) < ao_tol
+                    && dot(texelFetch(normal_tex, q, 0).xyz * 2.0 - 1.0, n) > 0.9;
+        float w = same ? 1.0 : 0.0;
+        sum += w * Q.x;
+        wsum += w;
     }
-    f_ao = vec4(sum / max(wsum, 1.0), P.z, 1.0, 1.0);
+    f_ao = vec4(sum / max(wsum, 1.0), A.yzw);
 }
 """
 
@@ -333,22 +373,25 @@ class _AmbientOcclusion:
     def __init__(self, ctx, size: tuple[int, int]):
         self.ctx = ctx
         self.size = (max(1, (size[0] + 1) // 2), max(1, (size[1] + 1) // 2))
-        self.gbuf_prog = ctx.program(vertex_shader=_GBUF_VS, fragment_shader=_GBUF_FS)
+        pack = lambda src: src.replace("AO_PACK", _AO_PACK)
+        self.gbuf_prog = ctx.program(vertex_shader=_GBUF_VS, fragment_shader=pack(_GBUF_FS))
         self.ssao_prog = ctx.program(vertex_shader=_FULLSCREEN_VS,
-                                     fragment_shader=_SSAO_FS.replace("AO_SAMPLES", str(AO_SAMPLES)))
-        self.blur_prog = ctx.program(vertex_shader=_FULLSCREEN_VS, fragment_shader=_AO_BLUR_FS)
-        self.pos = ctx.texture(self.size, 4, dtype="f4")
-        self.normal = ctx.texture(self.size, 4, dtype="f2")
-        self.raw = ctx.texture(self.size, 1, dtype="f2")
-        self.result = ctx.texture(self.size, 4, dtype="f4")
-        for t in (self.pos, self.normal, self.raw, self.result):
-            t.filter = (ctx.NEAREST, ctx.NEAREST)  # texelFetch only; float32 needs no filtering
+                                     fragment_shader=pack(_SSAO_FS).replace("AO_SAMPLES", str(AO_SAMPLES)))
+        self.blur_prog = ctx.program(vertex_shader=_FULLSCREEN_VS, fragment_shader=pack(_AO_BLUR_FS))
+        self.dist = ctx.texture(self.size, 4)  # packed view distance, alpha 1 on geometry
+        self.normal = ctx.texture(self.size, 4)
+        self.raw = ctx.texture(self.size, 4)  # (ao, packed distance), the SSAO pass's
+        self.across = ctx.texture(self.size, 4)  # blurred across, not yet down
+        self.result = ctx.texture(self.size, 4)
+        for t in (self.dist, self.normal, self.raw, self.across, self.result):
+            t.filter = (ctx.NEAREST, ctx.NEAREST)  # texelFetch only
             t.repeat_x = t.repeat_y = False
-        self.noise = ctx.texture((4, 4), 3, ao_noise().tobytes(), dtype="f4")
+        self.noise = ctx.texture((4, 4), 3, np.round((ao_noise() * 0.5 + 0.5) * 255).astype(np.uint8).tobytes())
         self.noise.filter = (ctx.NEAREST, ctx.NEAREST)
         self.depth = ctx.depth_renderbuffer(self.size)
-        self.gbuf_fbo = ctx.framebuffer(color_attachments=[self.pos, self.normal], depth_attachment=self.depth)
+        self.gbuf_fbo = ctx.framebuffer(color_attachments=[self.dist, self.normal], depth_attachment=self.depth)
         self.raw_fbo = ctx.framebuffer(color_attachments=[self.raw])
+        self.across_fbo = ctx.framebuffer(color_attachments=[self.across])
         self.result_fbo = ctx.framebuffer(color_attachments=[self.result])
         self.ssao_prog["kernel"].write(ao_kernel().tobytes())
         self.tri = ctx.buffer(np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32).tobytes())
@@ -356,8 +399,8 @@ class _AmbientOcclusion:
         self.blur_vao = ctx.vertex_array(self.blur_prog, [(self.tri, "2f", "in_pos")])
 
     def release(self) -> None:
-        for obj in (self.ssao_vao, self.blur_vao, self.tri, self.gbuf_fbo, self.raw_fbo, self.result_fbo,
-                    self.depth, self.noise, self.pos, self.normal, self.raw, self.result,
+        for obj in (self.ssao_vao, self.blur_vao, self.tri, self.gbuf_fbo, self.raw_fbo, self.across_fbo,
+                    self.result_fbo, self.depth, self.noise, self.dist, self.normal, self.raw, self.across, self.result,
                     self.gbuf_prog, self.ssao_prog, self.blur_prog):
             obj.release()
 
@@ -464,8 +507,18 @@ out vec4 f_color;
 void main() { f_color = vec4(texelFetch(tex, ivec2(gl_FragCoord.xy), 0).rgb, 1.0); }
 """
 
+def _far_plane(proj: np.ndarray) -> float:
+    """The far plane's distance of a GL perspective or orthographic projection (the AO passes
+    pack view distances as a fraction of it)."""
+    if abs(proj[3, 3] - 1.0) < 1e-9:  # orthographic
+        far = (proj[2, 3] - 1.0) / proj[2, 2]
+    else:
+        far = proj[2, 3] / (proj[2, 2] + 1.0) if abs(proj[2, 2] + 1.0) > 1e-12 else np.inf
+    return float(far) if np.isfinite(far) and 0.0 < far < 1e4 else 1e4
+
+
 def _with_ao(fs: str) -> str:
-    return fs.replace("AO_FN", _AO_FN).replace("AO_DIRECT", repr(float(AO_DIRECT)))
+    return fs.replace("AO_FN", _AO_FN).replace("AO_PACK", _AO_PACK).replace("AO_DIRECT", repr(float(AO_DIRECT)))
 
 
 BLOCK_FLOATS = 9  # position, flat face normal, colour
@@ -713,13 +766,15 @@ class Renderer:
         gp, bp = self._ground_prog, self._block_prog
         use_ao = 1.0 if self.ao else 0.0
         ao_scale = (self._ao.size[0] / self.size[0], self._ao.size[1] / self.size[1])
+        depth_far = _far_plane(self._proj)
         for prog in (gp, bp):
             prog["view"].write(view_bytes)
             prog["use_ao"].value = use_ao
             prog["ao_map"].value = 2
-            prog["ao_normal"].value = 4
             prog["ao_scale"].value = ao_scale
             prog["ao_tol"].value = float(self.ao_radius)
+            prog["ao_normal"].value = 4
+            prog["depth_far"].value = depth_far
         gp["mvp"].write(mvp_bytes)
         gp["light_mvp"].write(light_bytes)
         gp["step"].value = GRID_STEP
@@ -804,23 +859,39 @@ class Renderer:
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
 
     def _ambient_occlusion(self, mvp_bytes: bytes, view_bytes: bytes) -> None:
-        """The AO map of this view, left bound to texture unit 2: the pre-pass (blocks and ground:
-        view-space positions and normals, half resolution), SSAO, then the blur."""
+        """The AO map of this view, left bound to texture unit 2 (and the pre-pass's normals to
+        unit 4): the pre-pass (blocks and ground: view distances and normals, half resolution),
+        SSAO, then the blur."""
         ctx, ao = self.ctx, self._ao
+        far = _far_plane(self._proj)
         ao.gbuf_fbo.use()
-        ao.gbuf_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # w = 0: sky
+        ao.gbuf_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # all 0: sky
         ao.gbuf_prog["mvp"].write(mvp_bytes)
         ao.gbuf_prog["view"].write(view_bytes)
+        ao.gbuf_prog["depth_far"].value = far
         self._render(self._ground_gbuf_vao, ctx.TRIANGLES, 6)
         ctx.enable(ctx.CULL_FACE)
         self._render(self._pool.vaos[2], ctx.TRIANGLES, self._pool.end)
         ctx.disable(ctx.CULL_FACE)
         ctx.disable(ctx.DEPTH_TEST)
-        ao.pos.use(location=3)
+        ao.dist.use(location=3)
         ao.normal.use(location=4)
         ao.noise.use(location=5)
         sp = ao.ssao_prog
-        sp["pos_tex"].value, sp["normal_tex"].value, sp["noise_tex"].value = 3, 4, 5
+        sp["depth_tex"].value, sp["normal_tex"].value, sp["noise_tex"].value = 3, 4, 5
+        sp["depth_far"].value = far
+        # view_pos's texel-to-ray map: inverting the projection's x and y rows at texel centres
+        # (x_ndc = (k + 0.5) * 2 / size - 1), for a perspective (possibly off-centre, as a VR
+        # eye's) or an orthographic projection
+        P, size = self._proj, np.array(ao.size, dtype=np.float64)
+        ndc_a, ndc_b = 2.0 / size, 1.0 / size - 1.0
+        if abs(P[3, 3] - 1.0) < 1e-9:
+            off = P[[0, 1], 3]
+            a, b = ndc_a / P[[0, 1], [0, 1]], (ndc_b - off) / P[[0, 1], [0, 1]]
+        else:
+            off = P[[0, 1], 2]  # x = d * (x_ndc + P[0, 2]) / P[0, 0] at view distance d
+            a, b = ndc_a / P[[0, 1], [0, 1]], (ndc_b + off) / P[[0, 1], [0, 1]]
+        sp["ray_a"].value, sp["ray_b"].value = tuple(float(v) for v in a), tuple(float(v) for v in b)
         sp["proj"].write(self._proj.T.astype(np.float32).tobytes())
         sp["radius"].value = float(self.ao_radius)
         sp["bias"].value = float(self.ao_radius) * 0.03
@@ -828,12 +899,15 @@ class Renderer:
         sp["ortho"].value = 1.0 if abs(self._proj[3, 3] - 1.0) < 1e-9 else 0.0
         ao.raw_fbo.use()
         self._render(ao.ssao_vao, ctx.TRIANGLES, 3)
-        ao.raw.use(location=6)
         bl = ao.blur_prog
-        bl["ao_tex"].value, bl["pos_tex"].value, bl["normal_tex"].value = 6, 3, 4
+        bl["ao_tex"].value, bl["normal_tex"].value = 6, 4
         bl["ao_tol"].value = float(self.ao_radius)
-        ao.result_fbo.use()
-        self._render(ao.blur_vao, ctx.TRIANGLES, 3)
+        bl["depth_far"].value = far
+        for src, dst, step in ((ao.raw, ao.across_fbo, (1, 0)), (ao.across, ao.result_fbo, (0, 1))):
+            src.use(location=6)
+            bl["dir"].value = step
+            dst.use()
+            self._render(ao.blur_vao, ctx.TRIANGLES, 3)
         ao.result.use(location=2)
         ctx.enable(ctx.DEPTH_TEST)
 
