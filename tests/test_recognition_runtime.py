@@ -203,3 +203,53 @@ def test_fast_helpers_match_numpy():
     w, v = G._eigh(m @ m.T)
     w2, v2 = np.linalg.eigh(m @ m.T)
     assert np.array_equal(w, w2) and np.array_equal(v, v2)
+
+
+def _polyline(corners, n=400, y=0.3):
+    """Points along a closed-or-open polygon in the horizontal plane, evenly by arc length."""
+    c = np.asarray(corners, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(c, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0, s[-1], n)
+    return np.stack([np.interp(t, s, c[:, 0]), np.full(n, y), np.interp(t, s, c[:, 1])], 1)
+
+
+def test_overshoot_is_cut_only_where_the_stroke_runs_back_over_its_start():
+    from buildingsketch.engine.recognition import geometry as G
+
+    over, gap = G.GEO_NAMES.index("overshoot"), G.GEO_NAMES.index("gap")
+    # a square that runs on past its start along the first side for a fifth of a side
+    sq = [(0, 0), (0.2, 0), (0.2, 0.2), (0, 0.2), (0, 0), (0.04, 0.0)]
+    f = G.outline_features([_polyline(sq)])
+    assert f[over] > 0.02 and f[gap] < 0.03
+    # an H with a long, narrow waist (1 cm), drawn from the waist's lower edge and stopped a few
+    # cm short: 60% of the way round it runs along the waist's upper edge, nearer to its start
+    # than its end is; that is no overshoot and nothing may be cut off
+    h = [(0.15, 0.095), (0.04, 0.095), (0.04, 0.0), (0.0, 0.0), (0.0, 0.2), (0.04, 0.2), (0.04, 0.105),
+         (0.16, 0.105), (0.16, 0.2), (0.2, 0.2), (0.2, 0.0), (0.16, 0.0), (0.16, 0.06)]
+    f = G.outline_features([_polyline(h)])
+    assert f[over] == 0.0 and 0.02 < f[gap] < 0.05
+
+
+def test_declutter_averages_consecutive_blocks_within_each_stroke():
+    from buildingsketch.engine.recognition import features as F
+
+    rng = np.random.default_rng(7)
+    sizes = np.array([301, 17, 640])
+    # dense samples (1 mm apart) of a 30 cm drawing: blocks of several samples are averaged
+    X = np.cumsum(rng.normal(scale=0.001, size=(3, int(sizes.sum()))), axis=1)
+    X[0] += np.linspace(0, 0.3, X.shape[1])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    ends = starts + sizes - 1
+    sid = np.repeat(np.arange(3), sizes)
+    ext = float(np.ptp(X, axis=1).max())
+    out, nb, nst, nen, nsid = F._declutter(X, ext, sizes, starts, ends, sid)
+    assert out.shape[1] < X.shape[1] and len(nb) == 3 and (nsid == np.repeat(np.arange(3), nb)).all()
+    m = -(-sizes // nb)  # the block size used (ceil)
+    assert len(set(m.tolist())) == 1 and m[0] >= 2
+    m = int(m[0])
+    for k in range(3):  # each stroke's blocks: means of m samples, its own ends kept exactly
+        seg = X[:, starts[k]:ends[k] + 1]
+        ref = np.stack([seg[:, i:i + m].mean(axis=1) for i in range(0, sizes[k], m)], 1)
+        ref[:, 0], ref[:, -1] = seg[:, 0], seg[:, -1]
+        assert np.allclose(out[:, nst[k]:nen[k] + 1], ref, atol=1e-15)

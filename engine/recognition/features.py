@@ -169,20 +169,20 @@ def _declutter(X, ext, sizes, starts, ends, sid):
     if m < 2:
         return X, sizes, starts, ends, sid
     m = min(m, 16)
-    local = np.arange(N) - starts[sid]
     nb = (sizes + m - 1) // m  # blocks per stroke
     boff = np.zeros(len(sizes), dtype=np.int64)
     np.add.accumulate(nb[:-1], out=boff[1:])
-    gid = boff[sid] + local // m
-    cnt = np.bincount(gid).astype(np.float64)
-    out = np.empty((3, len(cnt)))
-    for k in range(3):
-        out[k] = np.bincount(gid, X[k]) / cnt
+    # each block's first sample; the blocks are consecutive runs, so one reduceat sums them all
+    bsid = np.arange(len(sizes)).repeat(nb)
+    first = starts[bsid] + (np.arange(len(bsid)) - boff[bsid]) * m
+    cnt = np.empty(len(first))
+    cnt[:-1] = first[1:] - first[:-1]
+    cnt[-1] = N - first[-1]
+    out = np.add.reduceat(X, first, axis=1) / cnt
     # keep each stroke's first and last sample: where a stroke starts and ends matters
     out[:, boff] = X[:, starts]
     out[:, boff + nb - 1] = X[:, ends]
-    nst = boff
-    return out, nb, nst, nst + nb - 1, np.arange(len(sizes)).repeat(nb)
+    return out, nb, boff, boff + nb - 1, bsid
 
 
 def _uniform(X, sizes, starts, ends, sid):

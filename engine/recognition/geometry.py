@@ -39,6 +39,7 @@ GEO_NAMES = (
 )
 GEO_FEATURES = len(GEO_NAMES)
 RING = 128
+OVER_FOLLOW = 0.05  # an overshoot stays within 5% of the path length of the stroke's start
 _DP_TOLS = np.geomspace(0.01, 0.25, 8)  # x the outline's diameter
 _DP_POS = np.linspace(0.0, 1.0, len(_DP_TOLS))  # position of a tolerance on that log scale
 _DP_K = np.array([3, 4, 5, 6, 8])  # the k of the k-corner fits (features dp3 ... dp8)
@@ -188,6 +189,14 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     j = lo + int(np.argmin(d0[lo:]))
     # (only where it does come back: an open arc has no overshoot to cut)
     over = (RING - j) / RING if d0[j] < min(d0[-1] - 1e-12, 0.15 * L) else 0.0
+    if over > 0:
+        # and only where the part after it runs back over the start of the stroke: an H or a
+        # dumbbell drawn from its waist comes back near its start half-way, with no overshoot
+        m = RING + 1 - j
+        hu, hv = u[:m + 8], v[:m + 8]
+        gap2 = (u[j:, None] - hu[None]) ** 2 + (v[j:, None] - hv[None]) ** 2
+        if float(gap2.min(axis=1).max()) > (OVER_FOLLOW * L) ** 2:
+            over = 0.0
     end = j if over > 0 else RING
     f[2] = min(float(d0[end]) / L, 1.0)
     f[3] = over
