@@ -213,6 +213,43 @@ def test_material_seams_split_parts():
         assert set(p.source.tolist()) == set(m.faces[m.materials == p.material].ravel().tolist())
 
 
+def test_prepare_many_is_prepare_parts_of_each():
+    """Blocks prepared together in one batch get the arrays each gets alone (and from the memo)."""
+    rng = np.random.default_rng(5)
+    meshes = []
+    for k in range(6):
+        c = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=int(rng.integers(5, 40)))
+        meshes.append((Mesh(c.vertices + rng.normal(size=3), c.faces, rng.integers(0, 3, len(c.faces))),
+                       tuple(rng.normal(size=3))))
+    meshes.insert(2, (Mesh.empty(), (0.0, 0.0, 0.0)))
+    meshes.append((box_mesh(0, 1, 0, 2, 0, 1), (0.5, 0.0, 0.5)))
+    export.clear_cache()
+    together = export.prepare_many(meshes, 3.0)
+    for (m, origin), parts in zip(meshes, together):
+        export.clear_cache()
+        alone = export.prepare_parts(m, origin, 3.0)
+        assert [p.material for p in parts] == [p.material for p in alone]
+        for a, b in zip(parts, alone):
+            for k in ("positions", "normals", "uvs", "indices", "source"):
+                assert np.array_equal(getattr(a, k), getattr(b, k)) and getattr(a, k).dtype == getattr(b, k).dtype, k
+
+
+def test_obj_numbers_print_as_printf():
+    """OBJ numbers are formatted with numpy: the same text as '%.6f' / '%d' (negative zero,
+    tiny negatives, values needing no leading digits and many)."""
+    xs = [0.0, -0.0, -1e-9, 1e-9, 0.25, -0.25, 1.5, -12.000001, 999.999999, 1000.0, 123456.789012, -98765.4321]
+    v = np.array([[xs[i % len(xs)], xs[(i + 5) % len(xs)], xs[(i + 7) % len(xs)]] for i in range(1200)])
+    f = np.arange(1200).reshape(-1, 3)
+    obj, _ = export.meshes_to_obj_text([("a", Mesh(v, f, np.zeros(len(f))), {})])
+    lines = obj.splitlines()
+    want = ["v %.6f %.6f %.6f" % tuple(r) for r in v.astype(np.float32).astype(np.float64)]
+    assert [ln for ln in lines if ln.startswith("v ")] == want
+    faces = [ln for ln in lines if ln.startswith("f ")]
+    assert len(faces) == 400 and all(len(c.split("/")) == 3 for ln in faces for c in ln.split()[1:])
+    assert {int(c.split("/")[0]) for ln in faces for c in ln.split()[1:]} == set(range(1, 1201))
+    assert faces[-1].split()[3].split("/")[0] == "1200"
+
+
 def test_export_is_deterministic(make_engine):
     eng = _scene(make_engine)
     a = export.meshes_to_glb_bytes(export.block_items(eng), 100.0)

@@ -210,9 +210,16 @@ def box_uv(p: np.ndarray, proj: np.ndarray) -> np.ndarray:
     """UVs in metres by box projection: `proj` = 2 * dominant axis + (1 if it points negative).
     Seen from outside, u runs to the right and v down (glTF), so nothing is mirrored."""
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
-    u = np.select([proj == 0, proj == 1, proj == 4, proj == 5, proj == 2, proj == 3], [-z, z, x, -x, x, x])
-    v = np.select([proj == 2, proj == 3], [z, -z], -y)
-    return np.stack([u, v], axis=1)
+    proj = np.asarray(proj)
+    uv = np.empty((len(p), 2), dtype=np.result_type(p.dtype, np.float32))
+    uv[:, 0] = np.where(proj < 2, z, x) * _U_SIGN[proj]  # along x: z, else x
+    uv[:, 1] = np.where(proj // 2 == 1, z, y) * _V_SIGN[proj]  # along y: z, else y
+    return uv
+
+
+# per `proj` (+x, -x, +y, -y, +z, -z): the sign of u and of v
+_U_SIGN = np.array([-1.0, 1.0, 1.0, 1.0, 1.0, -1.0])
+_V_SIGN = np.array([-1.0, -1.0, 1.0, -1.0, -1.0, -1.0])
 
 
 def prepare_parts(mesh: Mesh, origin=(0.0, 0.0, 0.0), scale: float = 1.0,
