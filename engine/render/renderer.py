@@ -236,50 +236,70 @@ void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
 # flat ground would darken itself in bands). Occluders more than the radius in front of
 # the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
 # the tower: no halo). Sky and off-screen samples never occlude.
-_SSAO_FS = """
+_SSAO_COMMON = """
 #version 330
 uniform sampler2D depth_tex;
 uniform sampler2D normal_tex;
-uniform sampler2D noise_tex;
-uniform vec3 kernel[AO_SAMPLES];
 uniform mat4 proj;
 uniform float radius;
 uniform float bias;
 uniform float ortho;  // 1: an orthographic projection (view rays parallel to -z)
-uniform float power;  // contrast: > 1 darkens the occluded parts more
 uniform float depth_far;
 uniform vec2 ray_a;  // texel -> view-space x, y: (ray_a * k + ray_b), times the distance unless ortho
 uniform vec2 ray_b;
 out vec4 f_ao;  // (ao, p's packed view distance; 0 for the sky): what the blur reads
 AO_PACK
-vec2 size;
 // the view-space position of what texel k shows, from its packed distance c
 vec3 view_pos(ivec2 k, vec3 c) {
     float d = unpack_depth(c) * depth_far;
     return vec3((ray_a * vec2(k) + ray_b) * mix(d, 1.0, ortho), -d);
 }
-// Whether everything seen around p (4 texels at the radius, on the screen) lies on p's plane or
-// is sky: then (but for something thin between them) nothing can occlude p and the kernel is
-// skipped. Open ground and the middle of a flat wall, most of a frame, cost 6 fetches.
+"""
+
+# Which texels need the kernel at all (llvmpipe runs a shader's every instruction whatever its
+# early returns, but skips the texels a depth test rejects before shading): those not sky whose
+# surroundings (4 texels at the radius, on the screen) do not all lie on their own plane.
+# Writes AO 1 everywhere, depth 1 where the kernel must run, 0 where not (open ground, the middle
+# of a flat wall: most of a frame); the SSAO pass then draws at depth 0.5 with the test "<".
+# Something thin between the 4 texels can be missed: it goes without AO.
+_AO_CLASSIFY_FS = _SSAO_COMMON + """
 const vec2 RING[4] = vec2[4](vec2(1.0, 0.0), vec2(0.0, 1.0), vec2(-1.0, 0.0), vec2(0.0, -1.0));
-bool flat_around(ivec2 c, vec3 p, vec3 n, ivec2 hi) {
-    float px = radius * proj[1][1] * 0.5 * size.y / mix(max(-p.z, 1e-6), 1.0, ortho);
+void main() {
+    ivec2 c = ivec2(gl_FragCoord.xy);
+    vec4 D = texelFetch(depth_tex, c, 0);
+    f_ao = vec4(1.0, D.a > 0.5 ? D.rgb : vec3(0.0));
+    gl_FragDepth = 0.0;
+    if (D.a < 0.5) return;
+    ivec2 hi = textureSize(depth_tex, 0) - 1;
+    vec3 p = view_pos(c, D.rgb);
+    vec3 n = normalize(texelFetch(normal_tex, c, 0).xyz * 2.0 - 1.0);
+    float px = radius * proj[1][1] * 0.5 * float(hi.y + 1) / mix(max(-p.z, 1e-6), 1.0, ortho);
     for (int i = 0; i < 4; i++) {
         ivec2 k = clamp(c + ivec2(RING[i] * px + 0.5), ivec2(0), hi);
         vec4 Q = texelFetch(depth_tex, k, 0);
-        if (Q.a > 0.5 && abs(dot(n, view_pos(k, Q.rgb) - p)) > bias) return false;
+        if (Q.a > 0.5 && abs(dot(n, view_pos(k, Q.rgb) - p)) > bias) gl_FragDepth = 1.0;
     }
-    return true;
 }
+"""
+
+# Hemisphere SSAO (Crytek / Chapman style): a fixed kernel of points in the hemisphere about the
+# normal, turned per pixel by a tiled 4x4 noise texture (both from a seeded RNG, so every frame
+# and every run is the same); a point is occluded where the surface seen at its screen position
+# is in front of it. A surface on p's own plane never occludes (at half resolution a texel of
+# ground seen at a grazing angle spans more depth than the radius: compared by its centre's depth,
+# flat ground would darken itself in bands). Occluders more than the radius in front of
+# the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
+# the tower: no halo). Sky and off-screen samples never occlude.
+_SSAO_FS = _SSAO_COMMON + """
+uniform sampler2D noise_tex;
+uniform vec3 kernel[AO_SAMPLES];
+uniform float power;  // contrast: > 1 darkens the occluded parts more
 void main() {
     ivec2 c = ivec2(gl_FragCoord.xy);
-    size = vec2(textureSize(depth_tex, 0));
-    ivec2 hi = ivec2(size) - 1;
+    vec2 size = vec2(textureSize(depth_tex, 0));
     vec4 D = texelFetch(depth_tex, c, 0);
-    if (D.a < 0.5) { f_ao = vec4(1.0, 0.0, 0.0, 0.0); return; }
     vec3 p = view_pos(c, D.rgb);
     vec3 n = normalize(texelFetch(normal_tex, c, 0).xyz * 2.0 - 1.0);
-    if (flat_around(c, p, n, hi)) { f_ao = vec4(1.0, D.rgb); return; }
     vec3 r = texelFetch(noise_tex, c & 3, 0).xyz * 2.0 - 1.0;
     vec3 t = r - n * dot(r, n);
     if (dot(t, t) < 1e-6) t = abs(n.x) < 0.9 ? vec3(1.0, 0.0, 0.0) - n * n.x : vec3(0.0, 1.0, 0.0) - n * n.y;
@@ -289,16 +309,14 @@ void main() {
     for (int i = 0; i < AO_SAMPLES; i++) {
         vec3 s = p + tbn * kernel[i] * radius;
         vec4 o = proj * vec4(s, 1.0);
-        if (o.w <= 0.0) continue;
         vec2 uv = o.xy / o.w * 0.5 + 0.5;
-        if (uv.x < 0.0 || uv.y < 0.0 || uv.x >= 1.0 || uv.y >= 1.0) continue;
         ivec2 k = ivec2(uv * size);
-        vec4 Q = texelFetch(depth_tex, k, 0);
-        if (Q.a < 0.5) continue;  // sky
+        vec4 Q = texelFetch(depth_tex, clamp(k, ivec2(0), ivec2(size) - 1), 0);
         vec3 q = view_pos(k, Q.rgb);
-        if (abs(dot(n, q - p)) < bias) continue;  // p's own plane
+        bool counts = o.w > 0.0 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))
+                      && Q.a > 0.5 && abs(dot(n, q - p)) >= bias;  // on screen, not sky, not p's plane
         float range = 1.0 - smoothstep(radius, 2.0 * radius, abs(p.z - q.z));
-        occ += (q.z >= s.z + bias ? 1.0 : 0.0) * range;
+        occ += (counts && q.z >= s.z + bias ? 1.0 : 0.0) * range;
     }
     f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), D.rgb);
 }
@@ -377,6 +395,7 @@ class _AmbientOcclusion:
         self.gbuf_prog = ctx.program(vertex_shader=_GBUF_VS, fragment_shader=pack(_GBUF_FS))
         self.ssao_prog = ctx.program(vertex_shader=_FULLSCREEN_VS,
                                      fragment_shader=pack(_SSAO_FS).replace("AO_SAMPLES", str(AO_SAMPLES)))
+        self.classify_prog = ctx.program(vertex_shader=_FULLSCREEN_VS, fragment_shader=pack(_AO_CLASSIFY_FS))
         self.blur_prog = ctx.program(vertex_shader=_FULLSCREEN_VS, fragment_shader=pack(_AO_BLUR_FS))
         self.dist = ctx.texture(self.size, 4)  # packed view distance, alpha 1 on geometry
         self.normal = ctx.texture(self.size, 4)
@@ -390,16 +409,19 @@ class _AmbientOcclusion:
         self.noise.filter = (ctx.NEAREST, ctx.NEAREST)
         self.depth = ctx.depth_renderbuffer(self.size)
         self.gbuf_fbo = ctx.framebuffer(color_attachments=[self.dist, self.normal], depth_attachment=self.depth)
-        self.raw_fbo = ctx.framebuffer(color_attachments=[self.raw])
+        self.needs_kernel = ctx.depth_renderbuffer(self.size)  # the classify pass's mask
+        self.raw_fbo = ctx.framebuffer(color_attachments=[self.raw], depth_attachment=self.needs_kernel)
         self.across_fbo = ctx.framebuffer(color_attachments=[self.across])
         self.result_fbo = ctx.framebuffer(color_attachments=[self.result])
-        self.ssao_prog["kernel"].write(ao_kernel().tobytes())
+        self.kernel = ao_kernel().tobytes()
         self.tri = ctx.buffer(np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32).tobytes())
         self.ssao_vao = ctx.vertex_array(self.ssao_prog, [(self.tri, "2f", "in_pos")])
+        self.classify_vao = ctx.vertex_array(self.classify_prog, [(self.tri, "2f", "in_pos")])
         self.blur_vao = ctx.vertex_array(self.blur_prog, [(self.tri, "2f", "in_pos")])
 
     def release(self) -> None:
-        for obj in (self.ssao_vao, self.blur_vao, self.tri, self.gbuf_fbo, self.raw_fbo, self.across_fbo,
+        for obj in (self.ssao_vao, self.classify_vao, self.blur_vao, self.tri, self.gbuf_fbo, self.raw_fbo,
+                    self.needs_kernel, self.classify_prog, self.across_fbo,
                     self.result_fbo, self.depth, self.noise, self.dist, self.normal, self.raw, self.across, self.result,
                     self.gbuf_prog, self.ssao_prog, self.blur_prog):
             obj.release()
@@ -861,9 +883,9 @@ class Renderer:
     def _ambient_occlusion(self, mvp_bytes: bytes, view_bytes: bytes) -> None:
         """The AO map of this view, left bound to texture unit 2 (and the pre-pass's normals to
         unit 4): the pre-pass (blocks and ground: view distances and normals, half resolution),
-        SSAO, then the blur."""
-        ctx, ao = self.ctx, self._ao
-        far = _far_plane(self._proj)
+        the classify pass, SSAO where it says, then the blur."""
+        ctx, ao, P = self.ctx, self._ao, self._proj
+        far = _far_plane(P)
         ao.gbuf_fbo.use()
         ao.gbuf_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)  # all 0: sky
         ao.gbuf_prog["mvp"].write(mvp_bytes)
@@ -873,32 +895,39 @@ class Renderer:
         ctx.enable(ctx.CULL_FACE)
         self._render(self._pool.vaos[2], ctx.TRIANGLES, self._pool.end)
         ctx.disable(ctx.CULL_FACE)
-        ctx.disable(ctx.DEPTH_TEST)
+
         ao.dist.use(location=3)
         ao.normal.use(location=4)
         ao.noise.use(location=5)
-        sp = ao.ssao_prog
-        sp["depth_tex"].value, sp["normal_tex"].value, sp["noise_tex"].value = 3, 4, 5
-        sp["depth_far"].value = far
-        # view_pos's texel-to-ray map: inverting the projection's x and y rows at texel centres
+        # view_pos's texel-to-ray map: the projection's x and y rows inverted at texel centres
         # (x_ndc = (k + 0.5) * 2 / size - 1), for a perspective (possibly off-centre, as a VR
-        # eye's) or an orthographic projection
-        P, size = self._proj, np.array(ao.size, dtype=np.float64)
-        ndc_a, ndc_b = 2.0 / size, 1.0 / size - 1.0
-        if abs(P[3, 3] - 1.0) < 1e-9:
-            off = P[[0, 1], 3]
-            a, b = ndc_a / P[[0, 1], [0, 1]], (ndc_b - off) / P[[0, 1], [0, 1]]
-        else:
-            off = P[[0, 1], 2]  # x = d * (x_ndc + P[0, 2]) / P[0, 0] at view distance d
-            a, b = ndc_a / P[[0, 1], [0, 1]], (ndc_b + off) / P[[0, 1], [0, 1]]
-        sp["ray_a"].value, sp["ray_b"].value = tuple(float(v) for v in a), tuple(float(v) for v in b)
-        sp["proj"].write(self._proj.T.astype(np.float32).tobytes())
-        sp["radius"].value = float(self.ao_radius)
-        sp["bias"].value = float(self.ao_radius) * 0.03
+        # eye's: x = d * (x_ndc + P[0, 2]) / P[0, 0] at view distance d) or an orthographic one
+        ortho = abs(P[3, 3] - 1.0) < 1e-9
+        size = np.array(ao.size, dtype=np.float64)
+        scale = P[[0, 1], [0, 1]]
+        ray_a = 2.0 / size / scale
+        ray_b = (1.0 / size - 1.0 + (-P[[0, 1], 3] if ortho else P[[0, 1], 2])) / scale
+        sp = ao.ssao_prog
+        sp["noise_tex"].value = 5
+        sp["kernel"].write(ao.kernel)
         sp["power"].value = AO_POWER
-        sp["ortho"].value = 1.0 if abs(self._proj[3, 3] - 1.0) < 1e-9 else 0.0
+        for prog in (ao.classify_prog, sp):
+            prog["depth_tex"].value, prog["normal_tex"].value = 3, 4
+            prog["depth_far"].value = far
+            prog["proj"].write(P.T.astype(np.float32).tobytes())
+            prog["radius"].value = float(self.ao_radius)
+            prog["bias"].value = float(self.ao_radius) * 0.03
+            prog["ortho"].value = 1.0 if ortho else 0.0
+            prog["ray_a"].value, prog["ray_b"].value = tuple(map(float, ray_a)), tuple(map(float, ray_b))
         ao.raw_fbo.use()
+        ctx.depth_func = "1"  # the classify pass writes every texel's mask
+        self._render(ao.classify_vao, ctx.TRIANGLES, 3)
+        ctx.depth_func = "<"  # the kernel runs where the mask is 1 (its triangle is at depth 0.5)
+        ao.raw_fbo.depth_mask = False
         self._render(ao.ssao_vao, ctx.TRIANGLES, 3)
+        ao.raw_fbo.depth_mask = True
+
+        ctx.disable(ctx.DEPTH_TEST)
         bl = ao.blur_prog
         bl["ao_tex"].value, bl["normal_tex"].value = 6, 4
         bl["ao_tol"].value = float(self.ao_radius)
