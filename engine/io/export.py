@@ -26,6 +26,7 @@ import os
 import struct
 import threading
 from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -252,14 +253,27 @@ def prepare_many(meshes: list[tuple[Mesh, Any]], scale: float = 1.0,
                 _PARTS_CACHE.move_to_end(key)
                 out[i] = hit
     todo = [i for i in range(len(meshes)) if out[i] is None]
-    batch: list[int] = []
-    for n, i in enumerate(todo):
-        batch.append(i)
-        # a batch of ~100k faces: past that numpy's overhead is paid off and memory grows
-        if n == len(todo) - 1 or sum(len(meshes[j][0].faces) for j in batch) >= 100_000:
-            for j, parts in zip(batch, _prepare_batch([(meshes[j][0], keys[j][1]) for j in batch], scale, crease_deg)):
-                out[j] = parts
-            batch = []
+    # batches of 20k..100k faces (past 20k numpy's per-call overhead is paid off; past 100k
+    # memory grows for nothing), at least two per worker thread so that they share the work
+    total = sum(len(meshes[i][0].faces) for i in todo)
+    target = min(100_000, max(20_000, -(-total // (2 * _WORKERS))))
+    batches: list[list[int]] = [[]]
+    faces = 0
+    for i in todo:
+        if faces >= target:
+            batches.append([])
+            faces = 0
+        batches[-1].append(i)
+        faces += len(meshes[i][0].faces)
+
+    def run(batch: list[int]):
+        return lambda: _prepare_batch([(meshes[j][0], keys[j][1]) for j in batch], scale, crease_deg)
+
+    # each batch's arrays depend on its blocks only
+    done = _in_parallel([run(b) for b in batches if b])
+    for batch, parts in zip(batches, done):
+        for j, p in zip(batch, parts):
+            out[j] = p
     global _PARTS_CACHED_FACES
     with _PARTS_LOCK:
         for i in todo:
@@ -279,6 +293,17 @@ _PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
 _PARTS_CACHE_FACES = 1_000_000  # bound on the memo: about 50 bytes per face, 50 MB at most
 _PARTS_CACHED_FACES = 0
 _PARTS_LOCK = threading.Lock()
+_WORKERS = min(2, os.cpu_count() or 1)  # threads an export uses
+
+
+def _in_parallel(tasks: list) -> list:
+    """The results of the callables `tasks`, in order, computed on up to _WORKERS threads:
+    numpy releases the GIL in its loops and sorts. Each task's result must depend on its own
+    inputs only, so that the output does not depend on the threads."""
+    if _WORKERS < 2 or len(tasks) < 2:
+        return [t() for t in tasks]
+    with ThreadPoolExecutor(min(_WORKERS, len(tasks))) as pool:
+        return list(pool.map(lambda t: t(), tasks))
 
 
 def clear_cache() -> None:
@@ -331,7 +356,7 @@ def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: fl
 
     nv = np.array([len(m.vertices) for m, _ in items], dtype=np.int64)
     nfs = np.array([len(m.faces) for m, _ in items], dtype=np.int64)
-    v_at, f_at = np.cumsum(nv) - nv, np.cumsum(nfs) - nfs
+    v_at = np.cumsum(nv) - nv
     if not nfs.sum():
         return [[] for _ in items]
     v = np.concatenate([(m.vertices.astype(np.float64) - np.asarray(o, dtype=np.float64)) * scale for m, o in items])
@@ -375,37 +400,40 @@ def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: fl
     # group lies within one block and material and all its corners are at one vertex, so any
     # corner stands for it. Vertices are sorted by (block, material, group, axis) so that
     # each part is a contiguous run.
-    part_of = np.repeat(np.repeat(np.arange(len(items)), nfs) * 256 + mats, 3)  # materials are uint8
+    face_part = np.repeat(np.arange(len(items)), nfs) * 256 + mats  # materials are uint8
+    part_of = np.repeat(face_part, 3)
     corner_key = group * 6 + np.repeat(proj, 3)
     used = np.zeros(6 * ngroups, dtype=bool)
     used[corner_key] = True
     keys = np.flatnonzero(used)
     group_part = np.empty(ngroups, dtype=np.int64)
     group_part[group] = part_of
-    keys = keys[np.argsort(group_part[keys // 6] * (6 * ngroups) + keys)]  # distinct: any sort
+    keys = keys[np.argsort(group_part[keys // 6], kind="stable")]  # keys were ascending
     vertex_of = np.empty(6 * ngroups, dtype=np.int64)
     vertex_of[keys] = np.arange(len(keys))
     inverse = vertex_of[corner_key]
     rep = np.empty(len(keys), dtype=np.int64)
     rep[inverse] = np.arange(3 * nf)
-    inverse = inverse.reshape(-1, 3)
     src_all = fv[rep]
     pos_all = v[src_all]
     normals_all = gn[keys // 6].astype(np.float32)
     uvs_all = box_uv(pos_all, keys % 6).astype(np.float32)
     pos_all = pos_all.astype(np.float32)
     upart = group_part[keys // 6]
-    out = []
-    for bi, (mesh, _) in enumerate(items):
-        fs = slice(f_at[bi], f_at[bi] + nfs[bi])
-        bm, binv = mats[fs], inverse[fs]
-        parts = []
-        for mid in np.unique(bm):
-            lo, hi = np.searchsorted(upart, [bi * 256 + mid, bi * 256 + mid + 1])
-            parts.append(Part(
-                material=int(mid), positions=pos_all[lo:hi], normals=normals_all[lo:hi], uvs=uvs_all[lo:hi],
-                indices=(binv[bm == mid] - lo).astype(np.uint32), source=src_all[lo:hi] - v_at[bi]))
-        out.append(parts)
+    src_all -= v_at[upart // 256]  # the block mesh's own vertex index
+    # each part's faces in face order (a stable sort: runs of a material are long), their
+    # corners numbered from the part's first vertex
+    by_part = np.argsort(face_part, kind="stable")
+    pids, counts = np.unique(face_part, return_counts=True)
+    lo, hi = np.searchsorted(upart, pids), np.searchsorted(upart, pids, side="right")
+    indices = (inverse.reshape(-1, 3)[by_part] - np.repeat(lo, counts)[:, None]).astype(np.uint32)
+    f_lo = np.cumsum(counts) - counts
+    out: list[list[Part]] = [[] for _ in items]
+    for k, pid in enumerate(pids.tolist()):
+        a, b = lo[k], hi[k]
+        out[pid // 256].append(Part(
+            material=pid % 256, positions=pos_all[a:b], normals=normals_all[a:b], uvs=uvs_all[a:b],
+            indices=indices[f_lo[k]:f_lo[k] + counts[k]], source=src_all[a:b]))
     return out
 
 
@@ -657,16 +685,25 @@ def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) ->
     nv = np.array([len(b.mesh.vertices) for b, _ in blocks])
     npv = np.array([sum(len(p.positions) for p in ps) for _, ps in blocks])
     blk = np.repeat(np.arange(len(blocks)), npv)
-    # OBJ's v runs up where glTF's runs down
-    vt, ti, nt = _unique_rows(np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32), blk)
-    vn, ni, nn = _unique_rows(np.concatenate([p.normals for p in parts]), blk)
-    src = np.concatenate([p.source for p in parts]) + np.repeat(np.cumsum(nv) - nv, npv)
+    uvs = np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32)  # OBJ's v runs up
+    normals = np.concatenate([p.normals for p in parts])
     pos = np.concatenate([b.mesh.vertices for b, _ in blocks]).astype(np.float64) * scale
-    v_txt = _lines(len(pos), [b"v ", _fixed_field(pos[:, 0]), b" ", _fixed_field(pos[:, 1]), b" ",
-                              _fixed_field(pos[:, 2]), b"\n"])
-    t_txt = _lines(len(vt), [b"vt ", _fixed_field(vt[:, 0]), b" ", _fixed_field(vt[:, 1]), b"\n"])
-    n_txt = _lines(len(vn), [b"vn ", _fixed_field(vn[:, 0]), b" ", _fixed_field(vn[:, 1]), b" ",
-                             _fixed_field(vn[:, 2]), b"\n"])
+
+    def v_lines():
+        return _lines(len(pos), [b"v ", _fixed_field(pos[:, 0]), b" ", _fixed_field(pos[:, 1]), b" ",
+                                 _fixed_field(pos[:, 2]), b"\n"])
+
+    def vt_lines():
+        vt, ti, nt = _unique_rows(uvs, blk)
+        return _lines(len(vt), [b"vt ", _fixed_field(vt[:, 0]), b" ", _fixed_field(vt[:, 1]), b"\n"]), ti, nt
+
+    def vn_lines():
+        vn, ni, nn = _unique_rows(normals, blk)
+        return _lines(len(vn), [b"vn ", _fixed_field(vn[:, 0]), b" ", _fixed_field(vn[:, 1]), b" ",
+                                _fixed_field(vn[:, 2]), b"\n"]), ni, nn
+
+    (t_txt, ti, nt), (n_txt, ni, nn), v_txt = _in_parallel([vt_lines, vn_lines, v_lines])
+    src = np.concatenate([p.source for p in parts]) + np.repeat(np.cumsum(nv) - nv, npv)
     # a part vertex is one " v/vt/vn" corner: print each once, then gather them into faces
     corner = _lines(len(src), [b" ", _int_field(src + 1), b"/", _int_field(ti + 1), b"/", _int_field(ni + 1)])
     pv_at = np.cumsum([0] + [len(p.positions) for p in parts])
