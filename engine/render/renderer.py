@@ -92,8 +92,7 @@ void main() {
 }
 """
 
-# Lambert + ambient, with one filtered shadow-map lookup (the sun's depth map) where shadows are on,
-# and ambient occlusion (see _SSAO_FS) darkening the ambient light fully and the sunlight partly
+# The scene shaders' ambient occlusion lookup (the map is made by _ambient_occlusion, see _SSAO_FS)
 _AO_FN = """
 // the blurred half-resolution AO map, upsampled: of the 4 nearest texels, those of this
 // fragment's surface count: its depth (a texel of a nearer or farther surface would draw a halo)
@@ -134,6 +133,8 @@ float ao(vec3 n) {
 }
 """
 
+# Lambert + ambient, with one filtered shadow-map lookup (the sun's depth map) where shadows are on,
+# and ambient occlusion darkening the ambient light fully and the sunlight by AO_DIRECT
 _BLOCK_FS = """
 #version 330
 uniform vec3 light_dir;
@@ -228,14 +229,7 @@ in vec2 in_pos;
 void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
 """
 
-# Hemisphere SSAO (Crytek / Chapman style): a fixed kernel of points in the hemisphere about the
-# normal, turned per pixel by a tiled 4x4 noise texture (both from a seeded RNG, so every frame
-# and every run is the same); a point is occluded where the surface seen at its screen position
-# is in front of it. A surface on p's own plane never occludes (at half resolution a texel of
-# ground seen at a grazing angle spans more depth than the radius: compared by its centre's depth,
-# flat ground would darken itself in bands). Occluders more than the radius in front of
-# the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
-# the tower: no halo). Sky and off-screen samples never occlude.
+# What the classify and SSAO passes share: the pre-pass's textures and a texel's view-space position
 _SSAO_COMMON = """
 #version 330
 uniform sampler2D depth_tex;
@@ -784,19 +778,7 @@ class Renderer:
         ctx.disable(ctx.CULL_FACE)
         ctx.disable(ctx.BLEND)
         mvp_bytes = mvp.T.astype(np.float32).tobytes()  # GL wants column-major
-        view_bytes = self._view.T.astype(np.float32).tobytes()
         gp, bp = self._ground_prog, self._block_prog
-        use_ao = 1.0 if self.ao else 0.0
-        ao_scale = (self._ao.size[0] / self.size[0], self._ao.size[1] / self.size[1])
-        depth_far = _far_plane(self._proj)
-        for prog in (gp, bp):
-            prog["view"].write(view_bytes)
-            prog["use_ao"].value = use_ao
-            prog["ao_map"].value = 2
-            prog["ao_scale"].value = ao_scale
-            prog["ao_tol"].value = float(self.ao_radius)
-            prog["ao_normal"].value = 4
-            prog["depth_far"].value = depth_far
         gp["mvp"].write(mvp_bytes)
         gp["light_mvp"].write(light_bytes)
         gp["step"].value = GRID_STEP
@@ -832,6 +814,17 @@ class Renderer:
             quad = np.array([[cx - h, y, cz - h], [cx + h, y, cz - h], [cx + h, y, cz + h],
                              [cx - h, y, cz - h], [cx + h, y, cz + h], [cx - h, y, cz + h]], dtype=np.float32)
             self._ground_vbo.write(np.concatenate([quad, np.tile(np.float32([0.0, 1.0, 0.0]), (6, 1))], axis=1).tobytes())
+            # the AO map, and its uniforms in the scene shaders (set here: a kept scene layer
+            # needs neither, and an idle frame's CPU time is the budget)
+            view_bytes = self._view.T.astype(np.float32).tobytes()
+            depth_far = _far_plane(self._proj)
+            for prog in (gp, bp):
+                prog["view"].write(view_bytes)
+                prog["use_ao"].value = 1.0 if self.ao else 0.0
+                prog["ao_map"].value, prog["ao_normal"].value = 2, 4
+                prog["ao_scale"].value = (self._ao.size[0] / self.size[0], self._ao.size[1] / self.size[1])
+                prog["ao_tol"].value = float(self.ao_radius)
+                prog["depth_far"].value = depth_far
             if self.ao:
                 self._ambient_occlusion(mvp_bytes, view_bytes)
                 self._fbo.use()
