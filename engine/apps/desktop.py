@@ -199,7 +199,9 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
             frame = desk.frame(t, scene_mouse, keys, appearance=appearance, press=press, target=target)
             mouse.clear()
             keys.clear()
-            renderer.guides = desk.guides()
+            guides = desk.guides()
+            guides.camera = camera  # the cursor keeps its size on screen whatever the zoom
+            renderer.guides = guides
             eng.step(frame)  # the render system draws the scene, then the panels (overlay hook)
             renderer.present(ctx.screen)
             status, label = desktop_status(eng, desk, renderer.preview)

@@ -31,6 +31,8 @@ HAND_RGBA = (0.95, 0.62, 0.42, 1.0)  # VR fingertips and palms
 PREVIEW_TEXT_RGBA = (0.05, 0.15, 0.55, 1.0)  # the live preview's label ("cuboid 0.87")
 PREVIEW_BACKING_RGBA = (1.0, 1.0, 1.0, 0.85)
 INK_WIDTH = 0.005  # metres: a 5 mm ribbon at workspace scale (strokes are 5-60 cm)
+CURSOR_SIZE = (0.009, 0.006)  # metres, half the marker's height (hovering, pen down): VR, near the hand
+CURSOR_PX = (14.0, 9.0)  # pixels tall on screen (hovering, pen down): the desktop app, at any zoom
 
 
 @dataclass
@@ -49,6 +51,7 @@ class Guides:
     hands: list = field(default_factory=list)  # VR: the frame's Hands (tips and palm marked)
     panel_hover: str | None = None  # VR: the button a fingertip is about to poke (highlighted)
     panel_chosen: tuple = ()  # VR: the appearance buttons now in force (e.g. "wall:brick")
+    camera: object | None = None  # desktop: the view's projection.Camera; the cursor keeps CURSOR_PX
     extra: dict = field(default_factory=dict)
 
 
@@ -92,6 +95,28 @@ def marker(centre, size: float) -> np.ndarray:
             for sz in (-1, 1):
                 tris.append([c + sx * ax[0], c + sy * ax[1], c + sz * ax[2]])
     return np.asarray(tris, dtype=np.float32).reshape(-1, 3)
+
+
+def metres_per_pixel(camera, at) -> float | None:
+    """How many metres one screen pixel spans at the world point `at` seen through `camera`
+    (perspective or orthographic), or None where `at` is behind the eye."""
+    clip = np.asarray(camera.proj, dtype=np.float64) @ np.asarray(camera.view, dtype=np.float64) @ np.append(
+        np.asarray(at, dtype=np.float64), 1.0)
+    if clip[3] <= 1e-6:
+        return None
+    return float(clip[3] / (0.5 * float(camera.height) * float(camera.proj[1, 1])))
+
+
+def cursor_size(g: "Guides") -> float:
+    """The cursor marker's half size in metres: CURSOR_PX on screen where the app gives its
+    camera (a fixed world size would be a speck zoomed out and a blob zoomed in), else the
+    fixed CURSOR_SIZE (VR: the marker sits at the hand, arm's length away)."""
+    k = 1 if g.pen_down else 0
+    if g.camera is not None and g.cursor is not None:
+        m = metres_per_pixel(g.camera, g.cursor)
+        if m is not None:
+            return CURSOR_PX[k] * m / 2.0
+    return CURSOR_SIZE[k]
 
 
 def ring(centre, radius: float, width: float = 0.003, n: int = 24) -> np.ndarray:
@@ -209,45 +234,124 @@ def grabbed_handles(engine) -> tuple:
         return ()
 
 
-_MOVE_SHAPE = marker((0.0, 0.0, 0.0), 0.012)  # the move handle, about its centre
-_ROTATE_SHAPE = np.concatenate([ring((0.0, 0.0, 0.0), 0.015), marker((0.0, 0.0, 0.0), 0.006)])
+def flat_ring(centre, radius: float, width: float = 0.004, n: int = 16) -> np.ndarray:
+    """Triangles (n*6, 3) of a horizontal band around `centre` (a handle's ring: seen from
+    above, as the desktop and VR views see a block's top, at a third of `ring`'s vertices)."""
+    a = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    c = np.asarray(centre, dtype=np.float64)
+    out = []
+    for r in (radius - width / 2.0, radius + width / 2.0):
+        out.append(c + np.stack([np.cos(a) * r, np.zeros_like(a), np.sin(a) * r], axis=1))
+    i0, o0, i1, o1 = out[0][:-1], out[1][:-1], out[0][1:], out[1][1:]
+    return np.stack([i0, o0, o1, i0, o1, i1], axis=1).reshape(-1, 3).astype(np.float32)
+
+
+# The handles, about their centres. Vertices are what they cost: 1,000 blocks' handles are drawn
+# whenever the scene layer is (a drag, an orbit), so the ring is a flat band lifted 2 mm off the
+# block's top (no z-fighting with it) instead of crossed ribbons (168 vertices a block, was 336).
+_MOVE_SHAPE = marker((0.0, 0.0, 0.0), 0.012)
+_ROTATE_SHAPE = np.concatenate([flat_ring((0.0, 0.002, 0.0), 0.015, 0.005, 20), marker((0.0, 0.0, 0.0), 0.006)])
+
+
+class _Handles:
+    """One engine's Move mode handle rows, kept between calls: a block's two handles are
+    re-placed only when its pose or geometry changes, and recoloured only when it is grabbed or
+    let go. A drag moves one block (or a small subtree) a frame; rebuilding every block's
+    handles for it cost ~30 ms a frame with 1,000 blocks."""
+
+    def __init__(self):
+        self.ids: list = []
+        self.keys: list = []
+        self.held: set = set()
+        self.rows = np.zeros((0, 7), dtype=np.float32)
+
+    @staticmethod
+    def _at(p, tr) -> tuple[tuple, tuple]:
+        from buildingsketch.engine.placement import placed_footprint, placed_levels
+
+        fp = placed_footprint(p, tr)
+        top = placed_levels(p, tr)[1]
+        c = fp.mean(axis=0)
+        return (c[0], top, c[1]), (fp[0][0], top, fp[0][1])
+
+    def _colour(self, k: int, e: int, held: set) -> None:
+        n, nm, nr = len(self.ids), len(_MOVE_SHAPE), len(_ROTATE_SHAPE)
+        self.rows[k * nm:(k + 1) * nm, 3:] = GRABBED_RGBA if (e, "move") in held else MOVE_HANDLE_RGBA
+        r0 = n * nm + k * nr
+        self.rows[r0:r0 + nr, 3:] = GRABBED_RGBA if (e, "rotate") in held else ROTATE_HANDLE_RGBA
+
+    def update(self, blocks: list, held: set) -> np.ndarray:
+        """`blocks`: (entity, Primitive, Transform) of the alive blocks, in creation order."""
+        ids = [e for e, _, _ in blocks]
+        keys = [(tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y) for _, p, tr in blocks]
+        n, nm, nr = len(ids), len(_MOVE_SHAPE), len(_ROTATE_SHAPE)
+        if ids != self.ids:  # blocks made or removed: all again
+            at = [self._at(p, tr) for _, p, tr in blocks]
+            mv = np.asarray([a[0] for a in at], dtype=np.float32).reshape(-1, 3)
+            rc = np.asarray([a[1] for a in at], dtype=np.float32).reshape(-1, 3)
+            self.rows = np.empty((n * (nm + nr), 7), dtype=np.float32)
+            self.rows[:n * nm, :3] = (mv[:, None, :] + _MOVE_SHAPE[None]).reshape(-1, 3)
+            self.rows[n * nm:, :3] = (rc[:, None, :] + _ROTATE_SHAPE[None]).reshape(-1, 3)
+            self.ids, self.keys = ids, keys
+            self.held = set()
+            for k, e in enumerate(ids):
+                self._colour(k, e, held)
+        else:
+            for k, (key, (e, p, tr)) in enumerate(zip(keys, blocks)):
+                if key != self.keys[k]:
+                    mv, rc = self._at(p, tr)
+                    self.rows[k * nm:(k + 1) * nm, :3] = _MOVE_SHAPE + np.asarray(mv, dtype=np.float32)
+                    r0 = n * nm + k * nr
+                    self.rows[r0:r0 + nr, :3] = _ROTATE_SHAPE + np.asarray(rc, dtype=np.float32)
+            self.keys = keys
+            index = {e: k for k, e in enumerate(ids)} if held != self.held else {}
+            for e in {b for b, _ in held ^ self.held}:
+                if e in index:
+                    self._colour(index[e], e, held)
+        self.held = set(held)
+        out = self.rows.view()
+        out.flags.writeable = False  # the kept rows: patched in place by the next call
+        return out
+
+
+_handles_kept: "weakref.WeakKeyDictionary" = None  # engine -> _Handles
 
 
 def handle_rows(engine, grabbed: tuple | None = None) -> np.ndarray:
     """Move mode: a move handle (top centre) and a rotate ring (first footprint corner) per alive
     block, where the widget system grabs them; a grabbed handle is drawn white. One shape per
-    kind, moved to every block at once (numpy), so 1,000 blocks cost a few milliseconds."""
+    kind, moved to every block; kept per engine between calls, so a drag frame re-places only
+    the blocks that moved (read only: the next call patches the same rows)."""
+    global _handles_kept
+    import weakref
+
     empty = np.zeros((0, 7), dtype=np.float32)
     if engine is None:
         return empty
-    from buildingsketch.components import Transform
-    from buildingsketch.engine.placement import placed_footprint, placed_levels
+    from buildingsketch.components import Primitive, Transform
 
     try:
         if engine.session.mode != "move":
             return empty
         held = set(grabbed_handles(engine) if grabbed is None else grabbed)
-        ids, mv, rc = [], [], []
-        for e, p in engine.blocks():
-            tr = engine.component(e, Transform)
-            fp = placed_footprint(p, tr)
-            top = placed_levels(p, tr)[1]
-            c = fp.mean(axis=0)
-            ids.append(e)
-            mv.append((c[0], top, c[1]))
-            rc.append((fp[0][0], top, fp[0][1]))
+        with engine.active():
+            import esper
+
+            blocks = []
+            for e in engine.session.blocks:
+                p = esper.component_for_entity(e, Primitive)
+                if p.alive:
+                    blocks.append((e, p, esper.component_for_entity(e, Transform)))
     except Exception:  # a closed engine: no handles
         return empty
-    if not ids:
+    if not blocks:
         return empty
-
-    def placed(shape, at, kind, rgba):
-        pts = (np.asarray(at, dtype=np.float32)[:, None, :] + shape[None]).reshape(-1, 3)
-        col = np.array([GRABBED_RGBA if (e, kind) in held else rgba for e in ids], dtype=np.float32)
-        return np.concatenate([pts, np.repeat(col, len(shape), axis=0)], axis=1)
-
-    return np.concatenate([placed(_MOVE_SHAPE, mv, "move", MOVE_HANDLE_RGBA),
-                           placed(_ROTATE_SHAPE, rc, "rotate", ROTATE_HANDLE_RGBA)], axis=0)
+    if _handles_kept is None:
+        _handles_kept = weakref.WeakKeyDictionary()
+    kept = _handles_kept.get(engine)
+    if kept is None:
+        kept = _handles_kept[engine] = _Handles()
+    return kept.update(blocks, held)
 
 
 # A 3x5 pixel font for the panel labels and the preview's label (rows top to bottom): no text
@@ -375,7 +479,7 @@ def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
         fill.append(_rows(f, PLANE_RGBA))
         solid.append(_rows(e, PLANE_EDGE_RGBA))
     if g.cursor is not None:
-        solid.append(_rows(marker(g.cursor, 0.006 if g.pen_down else 0.009), CURSOR_RGBA))
+        solid.append(_rows(marker(g.cursor, cursor_size(g)), CURSOR_RGBA))
     if g.panel is not None:
         solid.append(panel_rows(g.panel, g.panel_hover, g.panel_chosen))
     if g.hands:
