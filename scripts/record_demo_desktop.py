@@ -4,7 +4,7 @@ The app runs in a real window (under Xvfb when there is no display: `Xvfb :97` i
 stopped here) with its real panels, renderer and mouse projection. A driver feeds the app's event
 lists -- the same ones its glfw callbacks fill (`run_desktop(script=...)`) -- with what a person
 would do: pick a wall material and a window type in the Appearance panel's combos, drag the floor
-height slider, set the drawing plane with the keys (`]`/`[` move it by 1 cm, `v` stands a
+height field, set the drawing plane with the keys (`]`/`[` move it by 1 cm, `v` stands a
 vertical plane facing the camera where the pointer is), drag each outline and roof profile with
 the left button, and press Generate (the panel button for some blocks, Return for others). The
 app records its own frames (time stamps at 90 Hz, as the script path gives them) and closes the
@@ -146,25 +146,23 @@ class Driver:
         return None
 
     def _floor(self, value, tries, x=None):
-        """Press on the floor-height slider where `value` should be and drag it half a pixel at
-        a time, watching the session, until it reads `value`; then let go."""
-        from buildingsketch.engine.apps.panels import FLOOR_RANGE
-
+        """Press on the floor-height field and drag it a pixel at a time (it changes with the
+        pointer's movement, not where it is pressed), watching the session, until it reads
+        `value`; then let go."""
         x0, y0, x1, y1 = self.args.panels.items["floor_height"]
         y = (y0 + y1) / 2
         cur = float(self.eng.session.appearance.floor_height)
         if x is None:
             if abs(cur - value) < 1e-6:
                 return None
-            f = (value - FLOOR_RANGE[0]) / (FLOOR_RANGE[1] - FLOOR_RANGE[0])
-            x = x0 + f * 140  # the slider part (push_item_width(140)); its label follows it
+            x = (x0 + x1) / 2
             self.steps[0:0] = [("raw", [{"type": "down", "x": x, "y": y, "button": "left"}])] + [("wait",)] * 4 + [
                 ("floor", value, tries + 1, x)]
             return [{"type": "move", "x": x, "y": y}], []
         if abs(cur - value) < 1e-6 or tries > 200:
             self.steps[0:0] = [("wait",)] * 3
             return [{"type": "up", "x": x, "y": y, "button": "left"}], []
-        x += 0.5 if cur < value else -0.5
+        x += 1.0 if cur < value else -1.0
         self.steps[0:0] = [("wait",)] * 4 + [("floor", value, tries + 1, x)]  # the change lands, then look
         return [{"type": "move", "x": x, "y": y}], []
 

@@ -25,7 +25,10 @@ WALLS = ("brick", "concrete", "stucco", "glass", "wood")
 WINDOWS = ("rect", "arched", "ribbon", "none")
 BASIC = (("Draw", "draw"), ("Generate", "generate"), ("Move", "move"),
          ("Cancel", "cancel"), ("Undo", "undo"), ("Redo", "redo"))
-FLOOR_RANGE = (2.0, 6.0)  # metres: the slider's span (the input system accepts 0.5-20)
+FLOOR_RANGE = (2.0, 6.0)  # metres: the control's span (the input system accepts 0.5-20)
+FLOOR_STEP = 0.1  # metres per - / + press
+FLOOR_SPEED = 0.02  # metres per pixel dragged: 0.1 m per 5 px, the whole span in 200 px
+FLOOR_BUTTON = 20  # pixels: the - and + buttons' width
 
 _VS = """
 #version 330
@@ -173,11 +176,10 @@ class Panels:
                         change[key] = c
                     self._item(f"{key}:{c}")
                 imgui.end_combo()
-        ch, fv = imgui.slider_float("floor height (m)", floor, FLOOR_RANGE[0], FLOOR_RANGE[1], "%.1f")
-        if ch:
-            change["floor_height"] = round(float(fv), 1)
-        self._item("floor_height")
         imgui.pop_item_width()
+        fv = self._floor_height(floor)
+        if fv is not None:
+            change["floor_height"] = fv
         target = self._apply_target(engine)
         what = "no block yet" if target is None else f"block {target[0]} ({target[1]})"
         if imgui.button("Apply##appearance", (120, 0)) and out.press is None and target is not None:
@@ -212,6 +214,36 @@ class Panels:
             self.clicks.append(out.press)
         self.frames += 1
         return out
+
+    def _floor_height(self, floor: float) -> float | None:
+        """The floor height control: a drag field between - and + buttons (0.1 m a press).
+        A slider would jump to the clicked point, so a click meant to grab it changed the
+        value; a drag field changes only as the pointer moves. Text entry is off (the panels
+        get no keyboard). Returns the new value, or None."""
+        imgui = self.imgui
+        lo, hi = FLOOR_RANGE
+        out = None
+        if imgui.button("-##floor", (FLOOR_BUTTON, 0)):
+            out = floor - FLOOR_STEP
+        self._item("floor_height:-")
+        imgui.same_line(0, 2)
+        imgui.push_item_width(140 - 2 * (FLOOR_BUTTON + 2))
+        ch, fv = imgui.drag_float("##floor height", floor, FLOOR_SPEED, lo, hi, "%.1f",
+                                  imgui.SliderFlags_.always_clamp | imgui.SliderFlags_.no_input)
+        self._item("floor_height")
+        imgui.pop_item_width()
+        if ch:
+            out = fv
+        imgui.same_line(0, 2)
+        if imgui.button("+##floor", (FLOOR_BUTTON, 0)):
+            out = floor + FLOOR_STEP
+        self._item("floor_height:+")
+        imgui.same_line()
+        imgui.text("floor height (m)")
+        if out is None:
+            return None
+        out = round(min(max(float(out), lo), hi), 1)
+        return out if abs(out - floor) > 1e-6 else None
 
     def _item(self, name: str) -> None:
         """Where the last laid-out item is (window pixels): `items[name]` = (x0, y0, x1, y1).
