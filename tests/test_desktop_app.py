@@ -126,6 +126,15 @@ def script_orbit(n):
         return [], ["return"]
     return [], []
 
+ZOOM = len(sys.argv) > 4 and sys.argv[4] == "zoom"
+ZP = cam.to_pixel((0.02, 0.3, 0.02))  # the pointer rests here; 8 scroll notches zoom out about it
+
+def script_zoom(n):
+    ev = [{"type": "move", "x": ZP[0] + 0.01 * (n % 2), "y": ZP[1]}]
+    if n == 6:
+        ev.insert(0, {"type": "scroll", "x": ZP[0], "y": ZP[1], "dy": -8.0})
+    return ev, []
+
 world_path = []
 for a, b in zip(corners, corners[1:]):
     for f in np.linspace(0, 1, 8, endpoint=False):
@@ -142,6 +151,9 @@ def on_frame(n, eng, renderer):
         previews.append((n, len(eng.blocks()), pv.text))
         if len(previews) == 2:  # (on the first, the pen's label from before it is still drawn)
             shots["preview"] = np.asarray(renderer.read_image())
+    if ZOOM and n in (4, 9):  # the cursor at the start view, then zoomed out
+        shots["near" if n == 4 else "far"] = np.asarray(renderer.read_image())
+        eyes["near" if n == 4 else "far"] = renderer.camera.eye.tolist()
     if ORBIT:
         if n in (1, 11):  # before and after the orbit
             shots["before" if n == 1 else "after"] = np.asarray(renderer.read_image())
@@ -150,8 +162,9 @@ def on_frame(n, eng, renderer):
         shots["mid"] = np.asarray(renderer.read_image())
 
 args = types.SimpleNamespace(record=sys.argv[2], save=sys.argv[3], open=None)
-rc = apps.run_desktop(args, max_frames=(A0 + 16) if APPLY else (O0 + len(world_path) + 14) if ORBIT else 16 + len(path),
-                      script=script_panel if PANEL else script_apply if APPLY else script_orbit if ORBIT else script,
+rc = apps.run_desktop(args, max_frames=(A0 + 16) if APPLY else (O0 + len(world_path) + 14) if ORBIT else 12 if ZOOM else 16 + len(path),
+                      script=script_panel if PANEL else script_apply if APPLY else script_orbit if ORBIT
+                      else script_zoom if ZOOM else script,
                       on_frame=on_frame)
 from PIL import Image
 for name, img in shots.items():
@@ -341,3 +354,24 @@ def test_bad_scene_fails_before_any_window(tmp_path):
     assert r.returncode == 2
     lines = [l for l in r.stderr.splitlines() if l.strip()]
     assert len(lines) == 1 and "no display" not in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+def test_the_cursor_is_as_big_on_screen_zoomed_out_as_at_the_start_view(display, tmp_path):
+    """The pointer rests on the drawing plane; 8 scroll notches zoom out about it (the view is
+    ~3.7x as far away). The cursor marker is the same height in the window both times (a fixed
+    world size shrank it from ~13 px to ~4)."""
+    from PIL import Image
+
+    from buildingsketch.engine.render.guides import CURSOR_PX, CURSOR_RGBA
+
+    rec = tmp_path / "zoom.bsrec"
+    doc = _drive(display, rec, tmp_path / "z.bsscene", "zoom")
+    t = np.array([0.02, 0.3, 0.02])
+    near, far = (np.linalg.norm(np.array(doc["eyes"][k]) - t) for k in ("near", "far"))
+    assert far > 3.0 * near
+    heights = []
+    for k in ("near", "far"):
+        shot = np.asarray(Image.open(f"{rec}.{k}.png").convert("RGB")).astype(int)
+        ys = np.nonzero(np.abs(shot - np.round(np.array(CURSOR_RGBA[:3]) * 255)).max(axis=2) < 40)[0]
+        heights.append(int(ys.max() - ys.min() + 1) if len(ys) else 0)
+    assert min(heights) >= CURSOR_PX[0] - 5 and abs(heights[0] - heights[1]) <= 2, heights

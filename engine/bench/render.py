@@ -10,8 +10,8 @@ with 4x MSAA. Blocks are the cuboid plug-in's, generated through the engine (win
 the frames are idle: nothing changed, so nothing is uploaded. Idle frames with the camera still
 copy the renderer's kept scene layer (sky, ground, blocks) instead of drawing every block again;
 the same figures with the camera moving (every block drawn each frame) are reported beside them.
-Then the live preview's cost to the frame loop while drawing, and the whole desktop app's frame
-rate under Xvfb with 10 and 1,000 blocks.
+Then a Move mode drag (one block following the pinch), the live preview's cost to the frame
+loop while drawing, and the whole desktop app's frame rate under Xvfb with 10 and 1,000 blocks.
 """
 from __future__ import annotations
 
@@ -152,6 +152,61 @@ def measure_preview(reps: int = 2, hz: float = 60.0) -> dict[str, float]:
             "on_p50": float(np.median(on)), "on_p95": float(np.percentile(on, 95))}
 
 
+def measure_drag(counts=(10, 1000), frames: int = 60) -> dict[int, dict[str, float]]:
+    """Move mode (issue 11): engine step + draw + finish per frame at 64x64, no MSAA, while a
+    pinch drags one block's move handle (the block moves every frame) and, for comparison, with
+    the hand still (idle: the kept scene layer is copied). `handles_ms`: the handle rows'
+    share of a drag frame (engine/render/guides.py handle_rows)."""
+    from buildingsketch.engine.input.synth import SessionScript
+    from buildingsketch.engine.render import guides
+    from buildingsketch.engine.render.renderer import Renderer
+
+    res: dict[int, dict[str, float]] = {}
+    real = guides.handle_rows
+    for n in counts:
+        eng = populated_engine(n)
+        r = Renderer((64, 64), samples=0)
+        spent: list[float] = []
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            out = real(*a, **k)
+            spent.append((time.perf_counter() - t0) * 1000.0)
+            return out
+
+        guides.handle_rows = timed
+        try:
+            _attach(r, eng)
+            eng.renderer = r
+            _, p = eng.blocks()[0]
+            c = p.footprint.mean(axis=0)
+            start = np.array([c[0], p.top_y, c[1]])
+            sc = SessionScript()
+            sc.t = eng.session.frame.t if eng.session.frame is not None else 0.0
+            sc._last = start
+            sc.press("move").idle(5 + frames)
+            d0 = len(sc.frames)
+            sc.draw(start + np.outer(np.arange(frames + 5), [0.002, 0.0, 0.001]))
+            ms, hms = [], []
+            for f in sc.frames:
+                del spent[:]
+                t0 = time.perf_counter()
+                eng.step(f)
+                r.ctx.finish()
+                ms.append((time.perf_counter() - t0) * 1000.0)
+                hms.append(sum(spent))
+            ms, hms = np.array(ms), np.array(hms)
+            drag = slice(d0 + 5, d0 + 5 + frames)  # pinched, the block following it
+            res[n] = {"idle_p50": float(np.median(ms[d0 - frames:d0])), "drag_p50": float(np.median(ms[drag])),
+                      "drag_p95": float(np.percentile(ms[drag], 95)), "handles_p50": float(np.median(hms[drag]))}
+        finally:
+            guides.handle_rows = real
+            eng.renderer = None
+            eng.close()
+            r.release()
+    return res
+
+
 def run(quick: bool = False) -> list[dict]:
     from buildingsketch.engine.render.renderer import egl_available
 
@@ -183,6 +238,12 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_row("1000-block / 10-block draw + finish, idle (p50)", res[1000]["p50"] / max(res[10]["p50"], 1e-9), "x"))
         rows.append(_row("1000-block / 10-block renderer CPU, camera moving (p50)",
                          res[1000]["moving_cpu_p50"] / max(res[10]["moving_cpu_p50"], 1e-9), "x"))
+    for n, d in measure_drag(frames=30 if quick else 60).items():
+        rows.append(_row(f"Move mode, dragging a block: step + draw + finish, 64x64, {n} blocks, p50", d["drag_p50"], "ms",
+                         "about the camera-moving frame" if n == 1000 else ""))
+        rows.append(_row(f"Move mode, dragging a block: frame p95, {n} blocks", d["drag_p95"], "ms"))
+        rows.append(_row(f"Move mode, dragging a block: handle rows' share, {n} blocks, p50", d["handles_p50"], "ms"))
+        rows.append(_row(f"Move mode, hand still: step + draw + finish, 64x64, {n} blocks, p50", d["idle_p50"], "ms"))
     pv = measure_preview(reps=1 if quick else 2)
     rows.append(_row("live preview: its own work per frame while drawing (update), p50", pv["update_p50"], "ms"))
     rows.append(_row("live preview: its own work per frame while drawing (update), max", pv["update_max"], "ms",
