@@ -10,6 +10,14 @@ straight above with `view="top"`). `read_image()` returns the frame as a Pillow 
 `render_pngs(engine, out_dir)` renders `render.png` (3/4 view) and `render_top.png` (plan view),
 1280x800, opaque, and returns the file names written.
 
+Ambient occlusion (on by default; `Renderer(ao=False)` / `renderer.ao = False` draws exactly the
+picture without it): screen-space, at half resolution, from a pre-pass of view distances and
+normals; 16 fixed kernel points (seeded, the same every frame), a 4x4 blur, upsampled by depth
+and normal. It darkens wall-ground corners, the ground beside blocks, window reveals and the wall
+under ledges. Idle frames copy the kept scene layer and do no AO work; a frame that redraws the
+scene pays ~25-35 ms for it at 1280x720 on llvmpipe (negligible on a GPU). docs/rendering.md
+has the passes, the choices and the measurements.
+
 The GL context is created once per process (`moderngl.create_standalone_context(backend="egl")`).
 Where that fails (no libEGL, no Mesa/GPU driver) every entry point raises a RuntimeError saying
 what is missing; nothing crashes at import time.
