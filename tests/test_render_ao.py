@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from buildingsketch.engine.input.projection import Camera
+from buildingsketch.engine.input.projection import Camera, look_at, perspective
 from buildingsketch.engine.palette import BACKGROUND_RGB
 from buildingsketch.engine.render import renderer as offscreen
 
@@ -32,10 +32,20 @@ def _at(img: np.ndarray, cam: Camera, point) -> np.ndarray:
     return img[y - 1:y + 2, x - 1:x + 2].reshape(-1, 3).mean(axis=0)
 
 
+def _cameras():
+    eye, target = (0.3, 0.25, 0.5), (0.0, 0.05, 0.0)
+    yield "centred", Camera.looking_at(eye, target, width=SIZE[0], height=SIZE[1])
+    # a VR eye's projection is off-centre: the AO pass rebuilds positions through it
+    proj = perspective(50.0, SIZE[0] / SIZE[1])
+    proj[0, 2], proj[1, 2] = 0.15, -0.1
+    yield "off-centre", Camera(look_at(eye, target), proj, SIZE[0], SIZE[1])
+
+
 @pytest.mark.parametrize("samples", [0, 4])
-def test_ao_darkens_the_wall_ground_corner_only(samples):
+@pytest.mark.parametrize("which", ["centred", "off-centre"])
+def test_ao_darkens_the_wall_ground_corner_only(samples, which):
     # a 10 cm brick block on the ground, seen from in front of its +z face (the app's camera view)
-    cam = Camera.looking_at((0.3, 0.25, 0.5), (0.0, 0.05, 0.0), width=SIZE[0], height=SIZE[1])
+    cam = dict(_cameras())[which]
     r = offscreen.Renderer(SIZE, samples=samples, ao=False)
     r.camera, r.default_view = cam, "camera"
     try:
@@ -92,3 +102,25 @@ def test_ao_is_deterministic():
     # ... and it does something in the default 3/4 view (the headless PNGs): the gap between the
     # two blocks and their feet are darker
     assert (imgs[0].mean(axis=2) < plain.mean(axis=2) - 5).sum() > 50
+
+
+def test_ao_in_the_plan_view_leaves_flat_ground_alone():
+    """The plan view is orthographic (the AO pass's other projection): open ground and the roof
+    stay as they are, the ground right beside a low block darkens."""
+    imgs = {}
+    for ao in (False, True):
+        r = offscreen.Renderer(SIZE, samples=0, ao=ao)
+        try:
+            r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.02, -0.05, 0.05), True)  # 2 m high at 1:100
+            r.draw(None, view="top")
+            imgs[ao] = np.asarray(r.read_image().convert("RGB")).astype(float).mean(axis=2)
+            to_px = lambda x, z: tuple(int(round(v)) for v in (
+                (r._proj @ r._view @ np.array([x, 0.0, z, 1.0]))[:2] * [0.5, -0.5] + 0.5) * SIZE)
+        finally:
+            r.release()
+    off, on = imgs[False], imgs[True]
+    for x, z in ((0.0, 0.0), (0.115, 0.06), (-0.115, -0.06)):  # the roof's middle, open ground
+        px, py = to_px(x, z)
+        assert abs(on[py, px] - off[py, px]) <= 2.0, (x, z)
+    px, py = to_px(0.053, 0.0)  # the ground 3 mm from the +x wall
+    assert on[py - 1:py + 2, px - 1:px + 2].mean() < off[py - 1:py + 2, px - 1:px + 2].mean() - 6
