@@ -26,7 +26,6 @@ import os
 import struct
 import threading
 from collections import OrderedDict
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
@@ -253,27 +252,15 @@ def prepare_many(meshes: list[tuple[Mesh, Any]], scale: float = 1.0,
                 _PARTS_CACHE.move_to_end(key)
                 out[i] = hit
     todo = [i for i in range(len(meshes)) if out[i] is None]
-    # batches of 20k..100k faces (past 20k numpy's per-call overhead is paid off; past 100k
-    # memory grows for nothing), at least two per worker thread so that they share the work
-    total = sum(len(meshes[i][0].faces) for i in todo)
-    target = min(100_000, max(20_000, -(-total // (2 * _WORKERS))))
-    batches: list[list[int]] = [[]]
+    batch: list[int] = []
     faces = 0
-    for i in todo:
-        if faces >= target:
-            batches.append([])
-            faces = 0
-        batches[-1].append(i)
+    for n, i in enumerate(todo):
+        batch.append(i)
         faces += len(meshes[i][0].faces)
-
-    def run(batch: list[int]):
-        return lambda: _prepare_batch([(meshes[j][0], keys[j][1]) for j in batch], scale, crease_deg)
-
-    # each batch's arrays depend on its blocks only
-    done = _in_parallel([run(b) for b in batches if b])
-    for batch, parts in zip(batches, done):
-        for j, p in zip(batch, parts):
-            out[j] = p
+        if faces >= _BATCH_FACES or n == len(todo) - 1:
+            for j, parts in zip(batch, _prepare_batch([(meshes[j][0], keys[j][1]) for j in batch], scale, crease_deg)):
+                out[j] = parts
+            batch, faces = [], 0
     global _PARTS_CACHED_FACES
     with _PARTS_LOCK:
         for i in todo:
@@ -293,17 +280,10 @@ _PARTS_CACHE: "OrderedDict[tuple, list[Part]]" = OrderedDict()
 _PARTS_CACHE_FACES = 1_000_000  # bound on the memo: about 50 bytes per face, 50 MB at most
 _PARTS_CACHED_FACES = 0
 _PARTS_LOCK = threading.Lock()
-_WORKERS = min(2, os.cpu_count() or 1)  # threads an export uses
-
-
-def _in_parallel(tasks: list) -> list:
-    """The results of the callables `tasks`, in order, computed on up to _WORKERS threads:
-    numpy releases the GIL in its loops and sorts. Each task's result must depend on its own
-    inputs only, so that the output does not depend on the threads."""
-    if _WORKERS < 2 or len(tasks) < 2:
-        return [t() for t in tasks]
-    with ThreadPoolExecutor(min(_WORKERS, len(tasks))) as pool:
-        return list(pool.map(lambda t: t(), tasks))
+# Blocks are prepared in batches of about this many faces: below it numpy's per-call overhead
+# dominates, above it the arrays outgrow the CPU caches and every pass gets slower (measured on
+# the benchmark's 100-block scene: 10k-face batches take 3/4 of the time of 100k-face ones).
+_BATCH_FACES = 10_000
 
 
 def clear_cache() -> None:
@@ -676,11 +656,23 @@ def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) ->
         for part in parts:
             key = material_key(part.material, b.wall)
             keys.setdefault(key, (key, part.material, b.wall))
-    mtl = _mtl_text(list(keys.values()))
-    if not blocks:
-        return head.encode("utf-8"), mtl
-    # the whole scene's lines at once: v per block mesh vertex, vt / vn per distinct part UV /
-    # normal within a block, f per part triangle; indices are 1-based over the file
+    out = [head.encode("utf-8")]
+    base = [0, 0, 0]  # v, vt, vn lines so far
+    chunk: list = []
+    faces = 0
+    for n, bp in enumerate(blocks):  # a few blocks at a time, as for their preparation
+        chunk.append(bp)
+        faces += len(bp[0].mesh.faces)
+        if faces >= _BATCH_FACES or n == len(blocks) - 1:
+            out += _obj_lines(chunk, scale, base)
+            chunk, faces = [], 0
+    return b"".join(out), _mtl_text(list(keys.values()))
+
+
+def _obj_lines(blocks: list, scale: float, base: list[int]) -> list[bytes]:
+    """The OBJ text of some (ExportBlock, parts), in pieces: v per block mesh vertex, vt / vn
+    per distinct part UV / normal within a block, f per part triangle; indices 1-based over
+    the file, after the `base` = [v, vt, vn] lines before these blocks (updated)."""
     parts = [p for _, ps in blocks for p in ps]
     nv = np.array([len(b.mesh.vertices) for b, _ in blocks])
     npv = np.array([sum(len(p.positions) for p in ps) for _, ps in blocks])
@@ -688,29 +680,22 @@ def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) ->
     uvs = np.concatenate([p.uvs for p in parts]) * np.array([1.0, -1.0], dtype=np.float32)  # OBJ's v runs up
     normals = np.concatenate([p.normals for p in parts])
     pos = np.concatenate([b.mesh.vertices for b, _ in blocks]).astype(np.float64) * scale
-
-    def v_lines():
-        return _lines(len(pos), [b"v ", _fixed_field(pos[:, 0]), b" ", _fixed_field(pos[:, 1]), b" ",
-                                 _fixed_field(pos[:, 2]), b"\n"])
-
-    def vt_lines():
-        vt, ti, nt = _unique_rows(uvs, blk)
-        return _lines(len(vt), [b"vt ", _fixed_field(vt[:, 0]), b" ", _fixed_field(vt[:, 1]), b"\n"]), ti, nt
-
-    def vn_lines():
-        vn, ni, nn = _unique_rows(normals, blk)
-        return _lines(len(vn), [b"vn ", _fixed_field(vn[:, 0]), b" ", _fixed_field(vn[:, 1]), b" ",
-                                _fixed_field(vn[:, 2]), b"\n"]), ni, nn
-
-    (t_txt, ti, nt), (n_txt, ni, nn), v_txt = _in_parallel([vt_lines, vn_lines, v_lines])
+    v_txt = _lines(len(pos), [b"v ", _fixed_field(pos[:, 0]), b" ", _fixed_field(pos[:, 1]), b" ",
+                              _fixed_field(pos[:, 2]), b"\n"])
+    vt, ti, nt = _unique_rows(uvs, blk)
+    t_txt = _lines(len(vt), [b"vt ", _fixed_field(vt[:, 0]), b" ", _fixed_field(vt[:, 1]), b"\n"])
+    vn, ni, nn = _unique_rows(normals, blk)
+    n_txt = _lines(len(vn), [b"vn ", _fixed_field(vn[:, 0]), b" ", _fixed_field(vn[:, 1]), b" ",
+                             _fixed_field(vn[:, 2]), b"\n"])
     src = np.concatenate([p.source for p in parts]) + np.repeat(np.cumsum(nv) - nv, npv)
     # a part vertex is one " v/vt/vn" corner: print each once, then gather them into faces
-    corner = _lines(len(src), [b" ", _int_field(src + 1), b"/", _int_field(ti + 1), b"/", _int_field(ni + 1)])
+    corner = _lines(len(src), [b" ", _int_field(src + base[0] + 1), b"/", _int_field(ti + base[1] + 1), b"/",
+                               _int_field(ni + base[2] + 1)])
     pv_at = np.cumsum([0] + [len(p.positions) for p in parts])
     tri = np.concatenate([p.indices.astype(np.int64) + o for p, o in zip(parts, pv_at)])
     f_txt = _lines(len(tri), [b"f", corner.take(tri.ravel(), axis=0).reshape(len(tri), -1), b"\n"])
     v_row, t_row, n_row = (np.cumsum([0, *c]) for c in (nv, nt, nn))
-    out = [head.encode("utf-8")]
+    out = []
     fi = 0
     for i, (b, ps) in enumerate(blocks):
         out += [f"o {b.name}\ng {b.name}\n".encode("utf-8"), _text(v_txt[v_row[i]:v_row[i + 1]]),
@@ -719,7 +704,10 @@ def _obj_bytes(items: Iterable, scale: float, mtllib: str, crease_deg: float) ->
             out += [f"usemtl {material_key(part.material, b.wall)}\n".encode("utf-8"),
                     _text(f_txt[fi:fi + len(part.indices)])]
             fi += len(part.indices)
-    return b"".join(out), mtl
+    base[0] += len(pos)
+    base[1] += len(vt)
+    base[2] += len(vn)
+    return out
 
 
 def meshes_to_obj_text(items: Iterable, scale: float = 1.0, mtllib: str = "model.mtl",
