@@ -367,7 +367,7 @@ AO_SEED = 11
 
 def ao_kernel(n: int = AO_SAMPLES, seed: int = AO_SEED) -> np.ndarray:
     """(n, 3) float32 points in the unit hemisphere about +z, denser near the centre (close
-    occluders weigh more); none flatter than ~10 degrees above the tangent plane, so a
+    occluders weigh more); none flatter than ~20 degrees above the tangent plane, so a
     slightly curved, tessellated surface does not occlude itself."""
     rng = np.random.default_rng(seed)
     v = rng.normal(size=(n, 3))
@@ -387,8 +387,9 @@ def ao_noise(seed: int = AO_SEED) -> np.ndarray:
 
 
 class _AmbientOcclusion:
-    """The SSAO passes' GL objects: a half-resolution position/normal pre-pass, the SSAO pass,
-    the blur, and the blurred map (`result`) the scene shaders sample."""
+    """The AO passes' GL objects (see Renderer._ambient_occlusion): the half-resolution pre-pass
+    of view distances and normals, the classify and SSAO passes, the blur, and the blurred map
+    (`result`) the scene shaders sample."""
 
     def __init__(self, ctx, size: tuple[int, int]):
         self.ctx = ctx
@@ -415,7 +416,7 @@ class _AmbientOcclusion:
         self.raw_fbo = ctx.framebuffer(color_attachments=[self.raw], depth_attachment=self.needs_kernel)
         self.across_fbo = ctx.framebuffer(color_attachments=[self.across])
         self.result_fbo = ctx.framebuffer(color_attachments=[self.result])
-        self.kernel = ao_kernel().tobytes()
+        self.ssao_prog["kernel"].write(ao_kernel().tobytes())
         self.tri = ctx.buffer(np.array([-1.0, -1.0, 3.0, -1.0, -1.0, 3.0], dtype=np.float32).tobytes())
         self.ssao_vao = ctx.vertex_array(self.ssao_prog, [(self.tri, "2f", "in_pos")])
         self.classify_vao = ctx.vertex_array(self.classify_prog, [(self.tri, "2f", "in_pos")])
@@ -910,7 +911,6 @@ class Renderer:
         ray_b = (1.0 / size - 1.0 + (-P[[0, 1], 3] if ortho else P[[0, 1], 2])) / scale
         sp = ao.ssao_prog
         sp["noise_tex"].value = 5
-        sp["kernel"].write(ao.kernel)
         sp["power"].value = AO_POWER
         for prog in (ao.classify_prog, sp):
             prog["depth_tex"].value, prog["normal_tex"].value = 3, 4
