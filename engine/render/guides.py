@@ -8,6 +8,7 @@ at right angles) so that they read as tubes from any view without per-frame norm
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -262,6 +263,7 @@ class _Handles:
     def __init__(self):
         self.ids: list = []
         self.keys: list = []
+        self.footprints: list = []  # held so that the ids in `keys` are not reused
         self.held: set = set()
         self.rows = np.zeros((0, 7), dtype=np.float32)
 
@@ -292,7 +294,7 @@ class _Handles:
             self.rows = np.empty((n * (nm + nr), 7), dtype=np.float32)
             self.rows[:n * nm, :3] = (mv[:, None, :] + _MOVE_SHAPE[None]).reshape(-1, 3)
             self.rows[n * nm:, :3] = (rc[:, None, :] + _ROTATE_SHAPE[None]).reshape(-1, 3)
-            self.ids, self.keys = ids, keys
+            self.ids, self.keys, self.footprints = ids, keys, [p.footprint for _, p, _ in blocks]
             self.held = set()
             for k, e in enumerate(ids):
                 self._colour(k, e, held)
@@ -303,7 +305,7 @@ class _Handles:
                     self.rows[k * nm:(k + 1) * nm, :3] = _MOVE_SHAPE + np.asarray(mv, dtype=np.float32)
                     r0 = n * nm + k * nr
                     self.rows[r0:r0 + nr, :3] = _ROTATE_SHAPE + np.asarray(rc, dtype=np.float32)
-            self.keys = keys
+            self.keys, self.footprints = keys, [p.footprint for _, p, _ in blocks]
             index = {e: k for k, e in enumerate(ids)} if held != self.held else {}
             for e in {b for b, _ in held ^ self.held}:
                 if e in index:
@@ -314,7 +316,7 @@ class _Handles:
         return out
 
 
-_handles_kept: "weakref.WeakKeyDictionary" = None  # engine -> _Handles
+_handles_kept: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # engine -> _Handles
 
 
 def handle_rows(engine, grabbed: tuple | None = None) -> np.ndarray:
@@ -322,9 +324,6 @@ def handle_rows(engine, grabbed: tuple | None = None) -> np.ndarray:
     block, where the widget system grabs them; a grabbed handle is drawn white. One shape per
     kind, moved to every block; kept per engine between calls, so a drag frame re-places only
     the blocks that moved (read only: the next call patches the same rows)."""
-    global _handles_kept
-    import weakref
-
     empty = np.zeros((0, 7), dtype=np.float32)
     if engine is None:
         return empty
@@ -346,8 +345,6 @@ def handle_rows(engine, grabbed: tuple | None = None) -> np.ndarray:
         return empty
     if not blocks:
         return empty
-    if _handles_kept is None:
-        _handles_kept = weakref.WeakKeyDictionary()
     kept = _handles_kept.get(engine)
     if kept is None:
         kept = _handles_kept[engine] = _Handles()
