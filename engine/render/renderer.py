@@ -287,7 +287,8 @@ void main() {
 # Hemisphere SSAO (Crytek / Chapman style): a fixed kernel of points in the hemisphere about the
 # normal, turned per pixel by a tiled 4x4 noise texture (both from a seeded RNG, so every frame
 # and every run is the same); a point is occluded where the surface seen at its screen position
-# is in front of it. A surface on p's own plane never occludes (at half resolution a texel of
+# is in front of it, fully once by a quarter of the radius (a hard step draws streaks where a
+# few points fall on a wall and their neighbours' do not). A surface on p's own plane never occludes (at half resolution a texel of
 # ground seen at a grazing angle spans more depth than the radius: compared by its centre's depth,
 # flat ground would darken itself in bands). Occluders more than the radius in front of
 # the point fade out by twice it (the ground seen behind a tower's silhouette is not darkened by
@@ -318,7 +319,7 @@ void main() {
         bool counts = o.w > 0.0 && all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))
                       && Q.a > 0.5 && abs(dot(n, q - p)) >= bias;  // on screen, not sky, not p's plane
         float range = 1.0 - smoothstep(radius, 2.0 * radius, abs(p.z - q.z));
-        occ += (counts && q.z >= s.z + bias ? 1.0 : 0.0) * range;
+        occ += (counts ? smoothstep(bias, 0.25 * radius, q.z - s.z) : 0.0) * range;
     }
     f_ao = vec4(pow(1.0 - occ / float(AO_SAMPLES), power), D.rgb);
 }
