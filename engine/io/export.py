@@ -624,6 +624,19 @@ def _text(rows: np.ndarray) -> bytes:
     return rows.tobytes().translate(None, b"\0")
 
 
+def _dense_ids(key: np.ndarray) -> np.ndarray:
+    """np.unique(key, return_inverse=True)[1] for int64 keys: 0, 1, ... in key order (half the
+    time of np.unique, which makes passes this does not need)."""
+    order = np.argsort(key)  # ties in any order: the ids depend on the sorted keys only
+    ks = key[order]
+    new = np.empty(len(key), dtype=bool)
+    new[:1] = True
+    np.not_equal(ks[1:], ks[:-1], out=new[1:])
+    ids = np.empty(len(key), dtype=np.int64)
+    ids[order] = np.cumsum(new) - 1
+    return ids
+
+
 def _unique_rows(a: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Distinct rows of a float32 array within each block (`block`: non-decreasing block index
     of each row), numbered in order of first use (so block by block), and the number of each
@@ -637,7 +650,7 @@ def _unique_rows(a: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarr
     # column fit one int64 key (np.unique of int64 is far faster than of rows)
     ids = np.asarray(block, dtype=np.int64)
     for col in a.view(np.uint32).T:
-        ids = np.unique((ids << 32) | col, return_inverse=True)[1].reshape(-1)
+        ids = _dense_ids((ids << 32) | col)
     first = np.full(int(ids.max()) + 1, len(a), dtype=np.int64)
     np.minimum.at(first, ids, np.arange(len(a)))  # each distinct row's first use
     by_use = np.argsort(first)  # number them in order of first use (all different: any sort)
