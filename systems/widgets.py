@@ -29,6 +29,7 @@ class WidgetSystem(System):
         self._known: set[int] = set()
         self._widgets: list[int] = []  # widget entities in creation order
         self._grab: tuple[int, np.ndarray, tuple] | None = None  # widget, pinch start, pose before
+        self._at: dict[int, tuple] = {}  # block -> (pose key, move handle, rotate handle, footprint)
         engine.events.subscribe("block_generated", self._on_block)
 
     def _on_block(self, block: int) -> None:
@@ -39,14 +40,20 @@ class WidgetSystem(System):
             self._widgets.append(esper.create_entity(Widget(kind=kind, target=block)))
 
     def handle_position(self, w: Widget) -> np.ndarray:
+        """Where the handle is: kept per block until its pose or geometry changes (a pinch
+        looks at every handle, which with 1,000 blocks took ~20 ms placing each again)."""
         p = esper.component_for_entity(w.target, Primitive)
         tr = esper.component_for_entity(w.target, Transform)
-        fp = placed_footprint(p, tr)
-        top = placed_levels(p, tr)[1]
-        if w.kind == "move":
+        key = (tr.translation, tr.yaw, id(p.footprint), p.base_y, p.top_y)
+        hit = self._at.get(w.target)
+        if hit is None or hit[0] != key:
+            fp = placed_footprint(p, tr)
+            top = placed_levels(p, tr)[1]
             c = fp.mean(axis=0)
-            return np.array([c[0], top, c[1]])
-        return np.array([fp[0][0], top, fp[0][1]])
+            # the footprint is held with its id so that the id is not reused while kept
+            hit = self._at[w.target] = (key, np.array([c[0], top, c[1]]), np.array([fp[0][0], top, fp[0][1]]),
+                                        p.footprint)
+        return (hit[1] if w.kind == "move" else hit[2]).copy()
 
     def process(self, dt: float) -> None:
         s = self.session

@@ -174,6 +174,33 @@ def test_a_drag_frame_does_not_rebuild_every_blocks_handles(make_engine, monkeyp
         eng.close()
 
 
+def test_the_widget_system_keeps_handle_positions_until_the_block_moves(make_engine, monkeypatch):
+    import esper
+
+    import buildingsketch.systems.widgets as widgets
+    from buildingsketch.components import Transform, Widget
+
+    eng = _move_mode_engine(make_engine, 3)
+    try:
+        ws = next(s for s in eng.systems if s.name == "widgets")
+        calls = []
+        real = widgets.placed_footprint
+        monkeypatch.setattr(widgets, "placed_footprint", lambda p, tr: calls.append(1) or real(p, tr))
+        with eng.active():
+            w = next(esper.component_for_entity(we, Widget) for we in ws._widgets
+                     if esper.component_for_entity(we, Widget).kind == "move")
+            tr = esper.component_for_entity(w.target, Transform)
+            a = ws.handle_position(w)
+            b = ws.handle_position(w)
+            assert np.array_equal(a, b) and len(calls) == 1  # kept
+            b[0] += 1.0  # a copy: the kept position is not changed through it
+            tr.translation = (0.05, 0.01, -0.02)
+            c = ws.handle_position(w)
+            assert len(calls) == 2 and np.allclose(c - a, [0.05, 0.01, -0.02])
+    finally:
+        eng.close()
+
+
 # -- the floor height control ---------------------------------------------------------------------
 
 @pytest.fixture
