@@ -370,7 +370,8 @@ def _prepare_batch(items: list[tuple[Mesh, tuple]], scale: float, crease_deg: fl
         return np.where(low, c0, c1), np.where(low, c1, c0)
 
     rows, cols = np.concatenate(ends(sa)), np.concatenate(ends(sb))
-    graph = sp.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(3 * nf, 3 * nf))
+    # float64 CSR: what connected_components would convert any other graph to first
+    graph = sp.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * nf, 3 * nf))
     ngroups, group = connected_components(graph, directed=False)  # labels in order of lowest corner
     w = (fn[:, None, :] * ang[:, :, None]).reshape(-1, 3)
     gn = np.stack([np.bincount(group, weights=w[:, k], minlength=ngroups) for k in range(3)], axis=1)
