@@ -277,7 +277,8 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
 
 class MassArbiter:
     """Second opinion among the mass types: a small MLP (tanh hidden layer) over
-    x = [(geo - mean) / std, log(p_lstm(mass_i) / p_lstm(masses))], softmax over `classes`."""
+    x = [(geo - mean) / std, log(p_lstm(mass_i) / p_lstm(masses))], softmax over `classes` after
+    adding `log_prior` (a fixed bonus for the simpler types, not fitted: train.ARBITER_PRIOR)."""
 
     def __init__(self, meta: dict):
         self.classes = tuple(meta["classes"])
@@ -287,6 +288,8 @@ class MassArbiter:
         self.b1 = np.asarray(meta["b1"], np.float64)
         self.W2 = np.asarray(meta["W2"], np.float64)
         self.b2 = np.asarray(meta["b2"], np.float64)
+        # "when in doubt, the simpler type" (the stroke language): a log-odds bonus per class
+        self.log_prior = np.asarray(meta.get("log_prior", [0.0] * len(self.classes)), np.float64)
 
     @staticmethod
     def inputs(geo: np.ndarray, p_mass: np.ndarray) -> np.ndarray:
@@ -295,6 +298,6 @@ class MassArbiter:
 
     def probs(self, x: np.ndarray) -> np.ndarray:
         h = np.tanh(((x - self.mean) / self.std) @ self.W1 + self.b1)
-        z = h @ self.W2 + self.b2
+        z = h @ self.W2 + self.b2 + self.log_prior
         e = np.exp(z - z.max())
         return e / e.sum()

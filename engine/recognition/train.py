@@ -429,6 +429,13 @@ def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
     return X, np.asarray(y)
 
 
+# "When in doubt, the simpler type" (stroke-language.md): a lumpy small circle that the fits
+# find as close to a rounded 5-7-gon as to an oval is a cylinder. Log-odds added to the fitted
+# arbiter's outputs; chosen on the tuning seeds 424242 / 515151 of the shifted generator (not the
+# benchmark's): cylinder 97.3 / 96.3% -> 97.7 / 98.0%, freeform 96.0 / 99.7% -> 96.0 / 99.3%.
+ARBITER_PRIOR = {"cuboid": 0.0, "cylinder": 1.0, "freeform": 0.0}
+
+
 def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, seed: int = 0) -> dict:
     """A one-hidden-layer MLP (tanh) with a softmax, fitted by L-BFGS (scipy) on standardised
     inputs with L2 weight decay; deterministic for a seed (fixed initialisation)."""
@@ -478,6 +485,7 @@ def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, se
     return {"classes": list(MASS_TYPES), "features": G.GEO_FEATURES,
             "inputs": list(G.GEO_NAMES) + [f"lstm_log_{c}" for c in MASS_TYPES],
             "mean": rnd(mean), "std": rnd(std), "W1": rnd(W1), "b1": rnd(b1), "W2": rnd(W2), "b2": rnd(b2),
+            "log_prior": [ARBITER_PRIOR[c] for c in MASS_TYPES],
             "train_accuracy": acc, "samples": int(n)}
 
 
