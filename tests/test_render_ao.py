@@ -124,3 +124,35 @@ def test_ao_in_the_plan_view_leaves_flat_ground_alone():
         assert abs(on[py, px] - off[py, px]) <= 2.0, (x, z)
     px, py = to_px(0.053, 0.0)  # the ground 3 mm from the +x wall
     assert on[py - 1:py + 2, px - 1:px + 2].mean() < off[py - 1:py + 2, px - 1:px + 2].mean() - 6
+
+
+def test_ao_while_moving_off_draws_moving_frames_without_ao_and_adds_it_when_still():
+    """`ao_while_moving = False` (the desktop app on a software renderer): a frame whose view
+    changed is the picture without AO; the first frame that sees the same view again has AO and
+    is kept, so later idle frames copy it."""
+    cams = dict(_cameras())
+    cam, other = cams["centred"], Camera.looking_at((0.35, 0.3, 0.45), (0.0, 0.05, 0.0), width=SIZE[0], height=SIZE[1])
+    r = offscreen.Renderer(SIZE, samples=0, ao=False)
+    r.camera, r.default_view = cam, "camera"
+    try:
+        r.update_block(1, box_mesh(-0.05, 0.05, 0.0, 0.2, -0.05, 0.05), True)
+        off = _frame(r)
+        r.ao, r.ao_while_moving = True, False
+        r.camera = other
+        _frame(r)  # moving: another view
+        r.camera = cam
+        moved = _frame(r)  # the view changed again: still no AO
+        assert not r.ao_drawn and np.abs(moved - off).max() <= 1
+        still = _frame(r)  # the same view twice running: AO, and the layer is kept
+        assert r.ao_drawn and not r.scene_cached
+        kept = _frame(r)
+        assert r.scene_cached and r.ao_drawn and np.array_equal(kept, still)
+        p = (0.0, 0.0, 0.056)  # the ground in front of the wall
+        assert _at(still, cam, p).mean() < _at(off, cam, p).mean() - 6
+        r.ao_while_moving = True  # always: the first frame of a new view has AO
+        r.camera = other
+        _frame(r)
+        assert r.ao_drawn
+    finally:
+        r.release()
+    assert offscreen.is_software(offscreen.get_context()) == ("llvmpipe" in offscreen.egl_available()[1].lower())

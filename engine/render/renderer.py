@@ -77,6 +77,13 @@ def egl_available() -> tuple[bool, str]:
     return True, str(ctx.info.get("GL_RENDERER", "?"))
 
 
+def is_software(ctx) -> bool:
+    """Whether `ctx` renders on the CPU (Mesa llvmpipe / softpipe, SwiftShader): there every pass
+    over the blocks' vertices is CPU time."""
+    name = str(ctx.info.get("GL_RENDERER", "")).lower()
+    return any(k in name for k in ("llvmpipe", "softpipe", "swrast", "swiftshader"))
+
+
 _BLOCK_VS = """
 #version 330
 uniform mat4 mvp;
@@ -671,6 +678,11 @@ class Renderer:
         self._guide_prog = ctx.program(vertex_shader=_GUIDE_VS, fragment_shader=_GUIDE_FS)
         # ambient occlusion (see _SSAO_FS); `ao` off draws exactly the picture without it
         self.ao = bool(ao)
+        # False: frames whose view or blocks changed since the last frame are drawn without AO,
+        # and AO comes in on the first frame that sees them unchanged (when the scene layer is
+        # kept). On a software renderer (llvmpipe) AO's second pass over every block costs a
+        # redrawn frame 20-60 ms; an app that orbits or drags there sets this (is_software()).
+        self.ao_while_moving = True
         self.ao_radius = AO_RADIUS
         self._ao = _AmbientOcclusion(ctx, self.size)
         self._ground_vbo = ctx.buffer(reserve=6 * 6 * 4, dynamic=True)  # position, normal (up)
@@ -700,6 +712,7 @@ class Renderer:
         self._present = None  # (program, vbo, vao) of present(), made on first use
         self.scene_cache = True  # keep the scene layer while the view and the blocks stay (see draw)
         self.scene_cached = False  # whether the last frame copied it instead of drawing the blocks
+        self.ao_drawn = False  # whether the last frame's scene layer has AO (see ao_while_moving)
         self._scene_fbo = None  # made on first use
         self._scene_key = None
         self._last_scene_key = None
@@ -817,6 +830,9 @@ class Renderer:
         scene_key = (self._version, mvp_bytes, light_bytes, use_shadows, float(h), float(cx), float(cz),
                      tuple(float(v) for v in eye), handles_key, self.ao, float(self.ao_radius))
         self.scene_cached = self.scene_cache and scene_key == self._scene_key
+        # AO for this frame: always, or (ao_while_moving off) only once the view has held still
+        use_ao = self.ao and (self.ao_while_moving or scene_key == self._last_scene_key)
+        self.ao_drawn = use_ao if not self.scene_cached else self.ao_drawn
         if self.scene_cached:
             ctx.copy_framebuffer(self._fbo, self._scene_fbo)
             self._fbo.use()
@@ -830,12 +846,12 @@ class Renderer:
             depth_far = _far_plane(self._proj)
             for prog in (gp, bp):
                 prog["view"].write(view_bytes)
-                prog["use_ao"].value = 1.0 if self.ao else 0.0
+                prog["use_ao"].value = 1.0 if use_ao else 0.0
                 prog["ao_map"].value, prog["ao_normal"].value = 2, 4
                 prog["ao_scale"].value = (self._ao.size[0] / self.size[0], self._ao.size[1] / self.size[1])
                 prog["ao_tol"].value = float(self.ao_radius)
                 prog["depth_far"].value = depth_far
-            if self.ao:
+            if use_ao:
                 self._ambient_occlusion(mvp_bytes, view_bytes)
                 self._fbo.use()
             ctx.clear(*BACKGROUND_RGB, alpha=1.0, depth=1.0)
@@ -1030,7 +1046,7 @@ class Renderer:
             bp["use_ao"].value = 0.0  # the AO map is of the scene behind it
             self._render(self._preview_vao, ctx.TRIANGLES, self._preview_vertices)
             bp["alpha"].value, bp["fade"].value = 1.0, 0.0
-            bp["use_ao"].value = 1.0 if self.ao else 0.0
+            bp["use_ao"].value = 1.0 if self.ao_drawn else 0.0
             self._fbo.depth_mask = True
             ctx.depth_func = "<"
             ctx.disable(ctx.BLEND)
