@@ -155,8 +155,10 @@ def measure_preview(reps: int = 2, hz: float = 60.0) -> dict[str, float]:
 def measure_drag(counts=(10, 1000), frames: int = 60) -> dict[int, dict[str, float]]:
     """Move mode (issue 11): engine step + draw + finish per frame at 64x64, no MSAA, while a
     pinch drags one block's move handle (the block moves every frame) and, for comparison, with
-    the hand still (idle: the kept scene layer is copied). `handles_ms`: the handle rows'
-    share of a drag frame (engine/render/guides.py handle_rows)."""
+    the hand still (idle: the kept scene layer is copied). `handles_p50`: the handle rows'
+    share of a drag frame (engine/render/guides.py handle_rows). A drag frame draws the scene
+    layer and, as a block changed, the sun's shadow map again: on llvmpipe the shadow map is
+    most of what a drag frame costs beyond a frame with the camera moving."""
     from buildingsketch.engine.input.synth import SessionScript
     from buildingsketch.engine.render import guides
     from buildingsketch.engine.render.renderer import Renderer
@@ -239,8 +241,7 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_row("1000-block / 10-block renderer CPU, camera moving (p50)",
                          res[1000]["moving_cpu_p50"] / max(res[10]["moving_cpu_p50"], 1e-9), "x"))
     for n, d in measure_drag(frames=30 if quick else 60).items():
-        rows.append(_row(f"Move mode, dragging a block: step + draw + finish, 64x64, {n} blocks, p50", d["drag_p50"], "ms",
-                         "about the camera-moving frame" if n == 1000 else ""))
+        rows.append(_row(f"Move mode, dragging a block: step + draw + finish, 64x64, {n} blocks, p50", d["drag_p50"], "ms"))
         rows.append(_row(f"Move mode, dragging a block: frame p95, {n} blocks", d["drag_p95"], "ms"))
         rows.append(_row(f"Move mode, dragging a block: handle rows' share, {n} blocks, p50", d["handles_p50"], "ms"))
         rows.append(_row(f"Move mode, hand still: step + draw + finish, 64x64, {n} blocks, p50", d["idle_p50"], "ms"))
