@@ -97,7 +97,7 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
     from buildingsketch.engine.input.desktop import HOME_EYE, HOME_TARGET, DesktopInput, OrbitView
     from buildingsketch.engine.input.projection import Camera
     from buildingsketch.engine.render.preview import BlockPreview
-    from buildingsketch.engine.render.renderer import Renderer
+    from buildingsketch.engine.render.renderer import Renderer, is_software
     from buildingsketch.engine.apps.panels import Panels, imgui_available
 
     eng = open_engine(args)  # a bad --open scene fails here, with one line, before any window
@@ -157,6 +157,9 @@ def run_desktop(args, max_frames: int | None = None, script=None, on_frame=None)
     renderer = Renderer((fb_w, fb_h), samples=4, ctx=ctx)
     renderer.camera, renderer.default_view = camera, "camera"
     renderer.resolve_each_frame = False  # present() puts each frame into the window
+    # on a software renderer AO's extra pass over the blocks would halve the frame rate while
+    # orbiting or dragging: it comes in when the view holds still (a GPU draws it every frame)
+    renderer.ao_while_moving = not is_software(ctx)
     renderer.preview = BlockPreview()  # the faded block the ink looks like (display only)
     eng.renderer = renderer
     desk = DesktopInput(camera, engine=eng)
