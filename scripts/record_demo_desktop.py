@@ -215,6 +215,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="assets/sessions/demo.bsrec")
     ap.add_argument("--screenshot", default=None, help="also save the window at the end (PNG)")
+    ap.add_argument("--shots-at", default="", help="frames (comma-separated) at which to save the window "
+                    "as shot_FRAME.png beside --screenshot (mid-session pictures for the docs)")
     a = ap.parse_args(argv)
     xvfb = None
     if not os.environ.get("DISPLAY"):
@@ -236,8 +238,13 @@ def main(argv=None) -> int:
             drv.plan()
             state = {"frames": 0, "closed": False, "shot": None}
 
+            shots_at = {int(v) for v in a.shots_at.split(",") if v.strip()}
+
             def on_frame(n, eng, renderer):
                 drv.eng = eng
+                if n in shots_at and a.screenshot:
+                    path = os.path.join(os.path.dirname(os.path.abspath(a.screenshot)), f"shot_{n}.png")
+                    renderer.read_image().convert("RGB").save(path)
                 if drv.done and a.screenshot and state["shot"] is None:
                     state["shot"] = renderer.read_image()
 
