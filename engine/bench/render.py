@@ -209,6 +209,32 @@ def measure_drag(counts=(10, 1000), frames: int = 60) -> dict[int, dict[str, flo
     return res
 
 
+def measure_demo_png(reps: int = 3) -> dict[str, float]:
+    """Headless render of the bundled demo's model to PNG, as `buildingsketch demo` does it:
+    a renderer created, the blocks uploaded, drawn with shadows and AO, encoded and written
+    (render.png alone, and with render_top.png). Seconds, median of `reps`."""
+    import tempfile
+
+    from buildingsketch.engine.cli import demo_session_path
+    from buildingsketch.engine.io.sketch import replay
+    from buildingsketch.engine.render.renderer import render_pngs
+
+    res = replay(demo_session_path())
+    out = {}
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            for key, top in (("one", False), ("both", True)):
+                ts = []
+                for _ in range(reps):
+                    t0 = time.perf_counter()
+                    render_pngs(res.engine, tmp, top=top)
+                    ts.append(time.perf_counter() - t0)
+                out[key] = float(np.median(ts))
+    finally:
+        res.engine.close()
+    return out
+
+
 def run(quick: bool = False) -> list[dict]:
     from buildingsketch.engine.render.renderer import egl_available
 
@@ -245,6 +271,10 @@ def run(quick: bool = False) -> list[dict]:
         rows.append(_row(f"Move mode, dragging a block: frame p95, {n} blocks", d["drag_p95"], "ms"))
         rows.append(_row(f"Move mode, dragging a block: handle rows' share, {n} blocks, p50", d["handles_p50"], "ms"))
         rows.append(_row(f"Move mode, hand still: step + draw + finish, 64x64, {n} blocks, p50", d["idle_p50"], "ms"))
+    png = measure_demo_png(reps=1 if quick else 3)
+    rows.append(_row("headless render of the demo to render.png (renderer made, drawn with AO, encoded, written)",
+                     png["one"], "s", "<= 1"))
+    rows.append(_row("the same with render_top.png too (as `buildingsketch demo`)", png["both"], "s"))
     pv = measure_preview(reps=1 if quick else 2)
     rows.append(_row("live preview: its own work per frame while drawing (update), p50", pv["update_p50"], "ms"))
     rows.append(_row("live preview: its own work per frame while drawing (update), max", pv["update_max"], "ms",
