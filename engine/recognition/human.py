@@ -504,7 +504,6 @@ def _mass(kind, rng, m: Motor, info):
             d = d * size / np.ptp(d, axis=0).max()
             path, corners = polygon_path(d, False, m, rng)
             # corners: where the D's straight edges meet the arc (sharp turns)
-            s = _arclen(path)
             tt = np.diff(path, axis=0)
             ang = np.arctan2(tt[:, 1], tt[:, 0])
             turn = np.abs(np.angle(np.exp(1j * (ang[2:] - ang[:-2]))))

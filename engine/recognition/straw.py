@@ -118,7 +118,6 @@ def segment(points, n_resample: int = 150, w: int = 3) -> np.ndarray:
         if b - a < 2:
             continue
         run = q[a:b + 1]
-        path = t[b] - t[a]
         chord = np.linalg.norm(run[-1] - run[0])
         if chord < 1e-9:
             labr[a:b + 1] = CURVE

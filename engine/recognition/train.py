@@ -39,7 +39,7 @@ import numpy as np
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition import human
-from buildingsketch.engine.recognition.runtime import NONE_CLASS, clean_runs, model_dir
+from buildingsketch.engine.recognition.runtime import NONE_CLASS, model_dir
 
 DIM = 32
 HIDDEN = 48
