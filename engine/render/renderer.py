@@ -515,11 +515,7 @@ void main() { f_color = v_color; }
 """
 
 # present(): the frame into a window, samples averaged in a shader (see Renderer.present)
-_PRESENT_VS = """
-#version 330
-in vec2 in_pos;
-void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
-"""
+_PRESENT_VS = _FULLSCREEN_VS
 
 _PRESENT_MS_FS = """
 #version 330
