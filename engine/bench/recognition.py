@@ -71,7 +71,7 @@ def run(quick: bool = False) -> list[dict]:
     reg = builtin_registry()
     rec = get_recognizer(reg)
     per_class = 20 if quick else 100
-    n_shift = 30 if quick else 200
+    n_shift = 30 if quick else 500  # per type: at 200 one drawing is 0.5% of a class, the size of the differences we look for
     n_neg = 60 if quick else 600
     n_seg = 40 if quick else 200
     n_lat = 40 if quick else 200  # per stroke count
@@ -96,6 +96,10 @@ def run(quick: bool = False) -> list[dict]:
                      np.mean([a == t for a, (_, t, _) in zip(lab, sh)]), "fraction", ">= 0.99"))
     for name, acc in E.per_class(sh, lab).items():
         rows.append(_row(f"  shifted {name}", acc, "fraction", ">= 0.98"))
+    if n_shift > 200:  # the first 200 per type: the set of earlier figures (same drawings)
+        first = [i for i in range(len(sh)) if i % n_shift < 200]
+        rows.append(_row("  shifted, first 200 per type (earlier stops' set)",
+                         np.mean([lab[i] == sh[i][1] for i in first]), "fraction"))
     for name, n, acc in E.phenomena(sh, lab):
         rows.append(_row(f"  shifted: {name} (n={n})", acc, "fraction"))
     negs = E.negative_set(reg, n_neg)
