@@ -155,7 +155,9 @@ _BLOCK_FS = """
 uniform vec3 light_dir;
 uniform float ambient;
 uniform sampler2DShadow shadow_map;
+uniform sampler2DShadow shadow_moving;  // during a drag: the moving blocks' map (see draw)
 uniform float shadows;
+uniform float split;
 uniform float alpha;  // 1 for blocks; the live preview is translucent
 uniform float fade;   // 0 for blocks; the preview's colours are mixed towards white
 in vec3 v_normal;
@@ -167,7 +169,8 @@ AO_FN
 float lit() {
     vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
-    return texture(shadow_map, vec3(p.xy, p.z - 0.0015));  // hardware compare, bilinear PCF
+    float v = texture(shadow_map, vec3(p.xy, p.z - 0.0015));  // hardware compare, bilinear PCF
+    return split > 0.5 ? min(v, texture(shadow_moving, vec3(p.xy, p.z - 0.0015))) : v;
 }
 void main() {
     vec3 n = normalize(v_normal);
@@ -465,7 +468,9 @@ uniform vec3 grid;
 uniform vec3 eye;
 uniform float fade_dist;
 uniform sampler2DShadow shadow_map;
+uniform sampler2DShadow shadow_moving;
 uniform float shadows;
+uniform float split;
 in vec3 v_pos;
 in vec4 v_light;
 in float v_depth;
@@ -481,7 +486,8 @@ float lines(vec2 xz, float s) {
 float lit() {
     vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
     if (shadows < 0.5 || p.x < 0.0 || p.x > 1.0 || p.y < 0.0 || p.y > 1.0 || p.z > 1.0) return 1.0;
-    return texture(shadow_map, vec3(p.xy, p.z - 0.002));  // hardware compare, bilinear PCF
+    float v = texture(shadow_map, vec3(p.xy, p.z - 0.002));  // hardware compare, bilinear PCF
+    return split > 0.5 ? min(v, texture(shadow_moving, vec3(p.xy, p.z - 0.002))) : v;
 }
 void main() {
     vec2 xz = v_pos.xz;
@@ -695,6 +701,17 @@ class Renderer:
         self._shadow_tex.repeat_x = self._shadow_tex.repeat_y = False
         self._shadow_fbo = ctx.framebuffer(depth_attachment=self._shadow_tex)
         self._shadow_key = None  # (pool version, light box): the map is redrawn only when it changes
+        # While the same few blocks change frame after frame (a drag), the sun's map holds all
+        # the others and is kept; each frame redraws only a second map of the moving blocks,
+        # and the shaders take the darker of the two. On llvmpipe redrawing 1,000 blocks' depth
+        # was most of a drag frame.
+        self.shadow_split = True
+        self.shadow_split_used = False  # whether the last frame's shadows came from the two maps
+        self._touched: set[int] = set()  # blocks updated since the last frame
+        self._moving: frozenset = frozenset()  # those of the last frame
+        self._static_version = 0  # bumped when a block outside `_moving` changes
+        self._static_key = None  # what the sun's map holds while split (None: every block)
+        self._moving_tex = self._moving_fbo = None  # made on first use
         self._version = 0  # bumped on every block change
         self._light_cache = None  # (version, light) -> the sun's matrix bytes
         samples = int(min(samples, getattr(ctx, "max_samples", 0) or 0))
@@ -745,6 +762,9 @@ class Renderer:
         self._bboxes.pop(e, None)
         self._bounds = None
         self._version += 1
+        self._touched.add(e)
+        if e not in self._moving:
+            self._static_version += 1
         if not alive or mesh is None or not len(mesh.faces):
             return
         data = block_vertex_data(mesh, wall, pose)
@@ -781,16 +801,26 @@ class Renderer:
             self._light_cache = (lkey, light_mvp.T.astype(np.float32).tobytes())
         light_bytes = self._light_cache[1]
         use_shadows = self.shadows and bool(self._pool.ranges)
+        moving, self._touched = frozenset(self._touched), set()
+        dragging = (self.shadow_split and bool(moving) and moving == self._moving
+                    and 4 * len(moving) <= len(self._pool.ranges))
+        self._moving = moving
         if use_shadows:
             key = (self._version, light_bytes)
-            if key != self._shadow_key:  # idle frames reuse the map
-                self._shadow_fbo.use()
-                ctx.enable(ctx.DEPTH_TEST)
-                self._shadow_fbo.clear(depth=1.0)
+            if key != self._shadow_key:  # idle frames reuse the map(s)
                 self._depth_prog["light_mvp"].write(light_bytes)
-                self._render(self._pool.vaos[1], ctx.TRIANGLES, self._pool.end)
+                ctx.enable(ctx.DEPTH_TEST)
+                if dragging:
+                    self._shadow_maps_split(moving, light_bytes)
+                else:
+                    self._shadow_fbo.use()
+                    self._shadow_fbo.clear(depth=1.0)
+                    self._render(self._pool.vaos[1], ctx.TRIANGLES, self._pool.end)
+                    self._static_key, self.shadow_split_used = None, False
                 self._shadow_key = key
             self._shadow_tex.use(location=0)
+            if self.shadow_split_used:
+                self._moving_tex.use(location=7)
 
         self._fbo.use()
         ctx.enable(ctx.DEPTH_TEST)
@@ -808,6 +838,8 @@ class Renderer:
         gp["fade_dist"].value = max(float(np.linalg.norm(np.asarray(eye) - centre)) * 2.5, 0.3)
         gp["shadows"].value = 1.0 if use_shadows else 0.0
         gp["shadow_map"].value = 0
+        split = 1.0 if use_shadows and self.shadow_split_used else 0.0
+        gp["split"].value, gp["shadow_moving"].value = split, 7
         bp["mvp"].write(mvp_bytes)
         bp["light_mvp"].write(light_bytes)
         bp["light_dir"].value = tuple(float(x) for x in light)
@@ -815,6 +847,7 @@ class Renderer:
         bp["alpha"].value, bp["fade"].value = 1.0, 0.0
         bp["shadows"].value = 1.0 if use_shadows else 0.0
         bp["shadow_map"].value = 0
+        bp["split"].value, bp["shadow_moving"].value = split, 7
         # The scene layer (sky, ground, blocks: colour and depth) depends only on the blocks and
         # the view. Seen unchanged two frames running (the camera is still), it is kept and
         # later frames copy it instead of drawing every block again, so an idle frame costs
@@ -894,6 +927,32 @@ class Renderer:
             self._resolve_now()
         self.frames += 1
         self.last_draw_ms = (time.perf_counter() - t0) * 1000.0
+
+    def _shadow_maps_split(self, moving: frozenset, light_bytes: bytes) -> None:
+        """The sun's depth during a drag: the map of every block but `moving` (redrawn only when
+        one of them or the light changes) and a map of the moving blocks alone (every frame)."""
+        ctx, vao = self.ctx, self._pool.vaos[1]
+        spans = sorted(self._pool.ranges[e] for e in moving if e in self._pool.ranges)
+        skey = (moving, light_bytes, self._static_version)
+        if skey != self._static_key:
+            self._shadow_fbo.use()
+            self._shadow_fbo.clear(depth=1.0)
+            at = 0
+            for s0, c in spans + [(self._pool.end, 0)]:  # the gaps between the moving blocks
+                self._render(vao, ctx.TRIANGLES, s0 - at, first=at)
+                at = max(at, s0 + c)
+            self._static_key = skey
+        if self._moving_fbo is None:
+            self._moving_tex = ctx.depth_texture((SHADOW_SIZE, SHADOW_SIZE))
+            self._moving_tex.compare_func = "<="
+            self._moving_tex.filter = (ctx.LINEAR, ctx.LINEAR)
+            self._moving_tex.repeat_x = self._moving_tex.repeat_y = False
+            self._moving_fbo = ctx.framebuffer(depth_attachment=self._moving_tex)
+        self._moving_fbo.use()
+        self._moving_fbo.clear(depth=1.0)
+        for s0, c in spans:
+            self._render(vao, ctx.TRIANGLES, c, first=s0)
+        self.shadow_split_used = True
 
     def _ambient_occlusion(self, mvp_bytes: bytes, view_bytes: bytes) -> None:
         """The AO map of this view, left bound to texture unit 2 (and the pre-pass's normals to
@@ -1126,6 +1185,9 @@ class Renderer:
             close()
         self._ground_gbuf_vao.release()
         self._ao.release()
+        if self._moving_fbo is not None:
+            self._moving_fbo.release()
+            self._moving_tex.release()
         for obj in (self._ground_vao, self._ground_vbo, self._guide_vao, self._guide_vbo, self._block_prog,
                     self._ground_prog, self._guide_prog, self._depth_prog, self._shadow_fbo, self._shadow_tex):
             obj.release()
