@@ -19,7 +19,7 @@ pytestmark = pytest.mark.skipif(not _ok, reason=f"no headless GL: {_why}")
 SIZE = (320, 200)
 
 
-def _frames(split: bool, steps):
+def _frames(split: bool, steps, draws: int = 1):
     """Pictures (and whether the kept map was used) of a 40-block street while `steps` runs:
     each step is a list of (block, x, z, height) updates before one frame."""
     r = offscreen.Renderer(SIZE, samples=0, ao=False)
@@ -35,7 +35,8 @@ def _frames(split: bool, steps):
         for updates in steps:
             for e, x, z, h in updates:
                 r.update_block(e, box_mesh(x, x + 0.04, 0.0, h, z, z + 0.04), True)
-            r.draw(None)
+            for _ in range(draws):  # a VR frame draws twice (two eyes)
+                r.draw(None)
             out.append((np.asarray(r.read_image().convert("RGB")).astype(int), r.shadow_split_used))
     finally:
         r.release()
@@ -63,3 +64,12 @@ def test_many_blocks_changing_at_once_redraw_the_whole_map():
     steps = [[(e, ((e - 1) % 8) * 0.08 - 0.3 + 0.01 * k, ((e - 1) // 8) * 0.08 - 0.2, 0.08) for e in range(1, 12)]
              for k in range(3)]
     assert not any(u for _, u in _frames(True, steps))
+
+
+def test_two_draws_per_frame_keep_the_split():
+    # a VR frame draws each eye: the second draw sees no change and must not end the drag
+    drag = [[(7, -0.3 + 0.03 * k, 0.01, 0.15)] for k in range(5)]
+    two, one = _frames(True, drag, draws=2), _frames(False, drag)
+    assert [u for _, u in two] == [False, True, True, True, True]
+    for (a, _), (b, _) in zip(two, one):
+        assert (np.abs(a - b).max(axis=2) > 10).mean() < 5e-4

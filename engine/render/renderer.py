@@ -804,7 +804,8 @@ class Renderer:
         moving, self._touched = frozenset(self._touched), set()
         dragging = (self.shadow_split and bool(moving) and moving == self._moving
                     and 4 * len(moving) <= len(self._pool.ranges))
-        self._moving = moving
+        if moving:  # (a frame drawn twice, a VR headset's two eyes, keeps the drag's set)
+            self._moving = moving
         if use_shadows:
             key = (self._version, light_bytes)
             if key != self._shadow_key:  # idle frames reuse the map(s)
