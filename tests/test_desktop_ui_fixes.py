@@ -56,6 +56,26 @@ def test_without_a_camera_the_cursor_keeps_its_world_size_as_in_vr():
     assert np.ptp(solid[:, 1]) == pytest.approx(2 * G.CURSOR_SIZE[0], rel=1e-5)
 
 
+def _plane_fill(cam):
+    g = G.Guides(cursor=tuple(TARGET), plane_point=(0.0, 0.3, 0.0), plane_normal=(0.0, 1.0, 0.0), camera=cam)
+    fill, _ = G.guide_rows(g)
+    return fill[:, :3]
+
+
+def test_the_drawing_plane_square_stays_readable_zoomed_out_and_keeps_its_size_close_up():
+    # close up (and in VR, with no camera) it is plane_half either side of the cursor
+    for cam in (_camera_at(0.3), None):
+        f = _plane_fill(cam)
+        assert np.ptp(f[:, 0]) == pytest.approx(2 * G.Guides.plane_half, rel=1e-5)
+    # zoomed out it grows so that it spans at least PLANE_MIN_PX on screen
+    for d in (4.0, 10.0, 30.0):
+        cam = _camera_at(d)
+        f = _plane_fill(cam)
+        assert np.ptp(f[:, 0]) > 2 * G.Guides.plane_half
+        px = np.array([cam.to_pixel(p) for p in f])
+        assert np.ptp(px[:, 0]) >= 0.9 * G.PLANE_MIN_PX, (d, np.ptp(px[:, 0]))
+
+
 def test_the_cursor_drawn_by_the_renderer_is_as_tall_zoomed_out_as_zoomed_in():
     from buildingsketch.engine.render import renderer as offscreen
 

@@ -127,7 +127,24 @@ def ring(centre, radius: float, width: float = 0.003, n: int = 24) -> np.ndarray
     return ribbon(pts, width)
 
 
-def plane_quad(point, normal, half: float) -> tuple[np.ndarray, np.ndarray]:
+PLANE_MIN_PX = 360.0  # the drawn plane square is at least this wide on screen (desktop)
+PLANE_EDGE_PX = 1.5  # and its edge at least this thick
+
+
+def plane_size(g: "Guides", centre) -> tuple[float, float]:
+    """(half size, edge width) in metres of the drawn plane square: `plane_half`, grown when the
+    view is zoomed out so that the square stays PLANE_MIN_PX wide on screen where the app gives
+    its camera (a 50 cm square seen from 8 m is a few pixels); fixed in VR."""
+    half, edge = float(g.plane_half), 0.002
+    if g.camera is not None:
+        m = metres_per_pixel(g.camera, centre)
+        if m is not None:
+            half = max(half, 0.5 * PLANE_MIN_PX * m)
+            edge = max(edge, PLANE_EDGE_PX * m)
+    return half, edge
+
+
+def plane_quad(point, normal, half: float, edge_width: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
     """(fill triangles, edge triangles) of a square of the plane centred on `point`."""
     p = np.asarray(point, dtype=np.float64)
     n = np.asarray(normal, dtype=np.float64)
@@ -138,7 +155,7 @@ def plane_quad(point, normal, half: float) -> tuple[np.ndarray, np.ndarray]:
     v = np.cross(n, u)
     c = [p + (su * u + sv * v) * half for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
     fill = np.array([c[0], c[1], c[2], c[0], c[2], c[3]], dtype=np.float32)
-    edge = ribbon(np.array(c + [c[0]]), width=0.002)
+    edge = ribbon(np.array(c + [c[0]]), width=edge_width)
     return fill, edge
 
 
@@ -472,7 +489,7 @@ def guide_rows(g: Guides | None) -> tuple[np.ndarray, np.ndarray]:
             cur = np.asarray(g.cursor, dtype=np.float64)
             n = np.asarray(g.plane_normal, dtype=np.float64)
             centre = cur - n * float(np.dot(cur - centre, n) / max(np.dot(n, n), 1e-12))
-        f, e = plane_quad(centre, g.plane_normal, g.plane_half)
+        f, e = plane_quad(centre, g.plane_normal, *plane_size(g, centre))
         fill.append(_rows(f, PLANE_RGBA))
         solid.append(_rows(e, PLANE_EDGE_RGBA))
     if g.cursor is not None:
