@@ -58,6 +58,9 @@ class Motor:
     drift_model: str                    # "ramp" or "walk"
     p_mouse: float                      # pixel-quantised, planar, constant-rate samples
     p_dropout: float                    # tracker dropouts (runs of missing samples)
+    # quadrilateral kinds, cumulative: parallelogram / rhombus-like, trapezoid, corner-jittered
+    # (the rest clean rectangles)
+    quad_mix: tuple[float, float, float] = (0.3, 0.55, 0.85)
 
 
 MOTOR = {
@@ -67,7 +70,7 @@ MOTOR = {
                    gap=(-0.18, 0.18), p_retrace=0.15, hook_mm=(1.0, 9.0), p_hook=0.6,
                    tremor_mm=(0.0, 1.8), tremor_hz=(6.0, 12.0), drift_mm=(0.0, 12.0), jitter_mm=(0.2, 2.4),
                    tilt_deg=15.0, wave_angle=(-8.0, 98.0), bow_profile="sine", fillet="bezier",
-                   drift_model="ramp", p_mouse=0.15, p_dropout=0.0),
+                   drift_model="ramp", p_mouse=0.15, p_dropout=0.0, quad_mix=(0.4, 0.7, 0.9)),
     # held-out: other ranges, other models of several effects (see the module docstring)
     "shifted": Motor(hz=(30, 240), size=(0.05, 0.6), speed=(1.0, 7.0), beta=(0.25, 0.42),
                      p_stop=(0.0, 1.0), pause_s=(0.05, 0.45), round_flow=(0.02, 0.14), round_stop=(0.0, 0.08),
@@ -165,14 +168,14 @@ def _quad(m: Motor, rng, size):
         v = np.array([[-a, -b], [a, -b], [a, b], [-a, b]]) / 2
         kind = rng.random()
         lim = np.radians(m.skew_deg)
-        if kind < 0.3:  # parallelogram / rhombus-like
+        if kind < m.quad_mix[0]:  # parallelogram / rhombus-like
             sh = np.tan(rng.uniform(-lim, lim))
             v[:, 0] += sh * v[:, 1]
-        elif kind < 0.55:  # trapezoid
+        elif kind < m.quad_mix[1]:  # trapezoid
             tp = rng.uniform(-1, 1) * np.tan(lim) * b
             v[2, 0] -= tp
             v[3, 0] += tp
-        elif kind < 0.85:  # every corner moved
+        elif kind < m.quad_mix[2]:  # every corner moved
             v += rng.uniform(-1, 1, v.shape) * rng.uniform(0.02, 0.14) * min(a, b) * 1.5
         # else: a clean rectangle (drawn roughly by the motor model)
         ang = []
