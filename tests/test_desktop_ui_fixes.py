@@ -173,9 +173,7 @@ def test_a_drag_frame_does_not_rebuild_every_blocks_handles(make_engine, monkeyp
         e, p = eng.blocks()[5]
         c = p.footprint.mean(axis=0)
         start = np.array([c[0], p.top_y, c[1]])
-        sc = SessionScript()
-        sc.t = eng.session.frame.t if eng.session.frame is not None else 0.0
-        sc._last = start
+        sc = SessionScript.continuing(eng, hand_at=start)
         sc.idle(3)
         sc.draw(start + np.outer(np.arange(10), [0.003, 0.0, 0.001]))
         G.handle_rows(eng, ())

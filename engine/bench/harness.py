@@ -78,8 +78,7 @@ def populated_engine(n: int, registry=None, recognizer=None):
 def idle_frames(eng, n: int):
     from buildingsketch.engine.input.synth import SessionScript
 
-    sc = SessionScript()
-    sc.t = eng.session.frame.t if eng.session.frame is not None else 0.0
+    sc = SessionScript.continuing(eng)
     sc.idle(n)
     return sc.frames
 

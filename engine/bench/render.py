@@ -183,9 +183,7 @@ def measure_drag(counts=(10, 1000), frames: int = 60) -> dict[int, dict[str, flo
             _, p = eng.blocks()[0]
             c = p.footprint.mean(axis=0)
             start = np.array([c[0], p.top_y, c[1]])
-            sc = SessionScript()
-            sc.t = eng.session.frame.t if eng.session.frame is not None else 0.0
-            sc._last = start
+            sc = SessionScript.continuing(eng, hand_at=start)
             sc.press("move").idle(5 + frames)
             d0 = len(sc.frames)
             sc.draw(start + np.outer(np.arange(frames + 5), [0.002, 0.0, 0.001]))

@@ -27,6 +27,17 @@ class SessionScript:
         self.frames: list[InputFrame] = []
         self._last = np.array([0.0, 0.3, 0.0])
 
+    @classmethod
+    def continuing(cls, engine, hand_at=None, **kw) -> "SessionScript":
+        """A script whose frames follow the engine's last one in time, the open hand resting at
+        `hand_at` (default: where a new script's hand rests)."""
+        sc = cls(**kw)
+        frame = engine.session.frame
+        sc.t = frame.t if frame is not None else 0.0
+        if hand_at is not None:
+            sc._last = np.asarray(hand_at, dtype=np.float64)
+        return sc
+
     def _hand(self, p, gap: float) -> Hand:
         p = np.asarray(p, dtype=np.float64)
         off = np.array([gap / 2.0, 0.0, 0.0])
