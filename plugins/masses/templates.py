@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from buildingsketch.engine.geometry.templates import (CORNER, CURVE, LINE, arclength, corner_labels, densify,
+from buildingsketch.engine.geometry.templates import (CURVE, LINE, arclength, corner_labels, densify,
                                             downward_strokes, position, sample, yaw_matrix)
 
 
@@ -132,7 +132,6 @@ def _freeform_build(rng, n, v, curved):
             mid = (a + b) / 2
             centre = mid - normal * np.sign(sag) * (R - abs(sag))
             a0 = np.arctan2(*(a - centre)[::-1])
-            a1 = np.arctan2(*(b - centre)[::-1])
             half = np.arcsin(min(1.0, L / (2 * R)))
             span = 2 * half if abs(sag) <= R else 2 * np.pi - 2 * half
             # choose the direction that passes through the bulge point
