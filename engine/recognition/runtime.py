@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition import geometry as G
@@ -184,18 +185,34 @@ class Recognizer:
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
         seg = self.dir / "segmenter.onnx"
         self._seg = _session(seg, threads) if seg.exists() else None
-        self._warm_up()
         self.names = list(registry.names)
         self._build_prototypes()
+        self._warm_up()
 
     # ------------------------------------------------------------------ internals
     def _warm_up(self):
+        """Run the models and the compiled kernels once, so that the user's first stroke does not
+        pay for it: onnxruntime's first runs, and numba's compilation (seconds) or loading from
+        its cache (features.py, geometry.py, _not_downward), by a full predict of a cuboid."""
         for T in (F.seq_len(1, self.seq), F.seq_len(5, self.seq)):
             self._sess.run(None, {self._in: np.zeros((1, T, F.CLS_FEATURES), np.float32)})
         if self._seg is not None:
             for n in (100, 500):
                 self._seg.run(None, {"x": np.zeros((1, n, F.SEG_FEATURES), np.float32),
                                      "mask": np.ones((1, n), np.float32)})
+        self._warm_up_error = None
+        try:  # a failure here must not break creation: the first predict would show it
+            t = np.linspace(0.0, 0.4, 25)[:-1]
+            o, h = np.zeros_like(t), np.full_like(t, 0.4)
+            ring = np.concatenate([np.stack([t, o], 1), np.stack([h, t], 1), np.stack([0.4 - t, h], 1),
+                                   np.stack([o, 0.4 - t], 1), [[0.0, 0.0]]])
+            top = np.stack([ring[:, 0], np.full(len(ring), 1.0), ring[:, 1]], 1)
+            y = np.linspace(1.0, 0.6, 20)
+            cuboid = [top] + [np.stack([np.full(20, x), y, np.zeros(20)], 1) for x in (0.0, 0.4)]
+            self.predict(cuboid)
+            G.outline_features(F.as_strokes(cuboid))  # the path without a kept outline
+        except Exception as e:  # pragma: no cover - a broken kernel
+            self._warm_up_error = f"{type(e).__name__}: {e}"
 
     def embed(self, feats: list[np.ndarray]) -> np.ndarray:
         """Embeddings (K, D) for classifier feature sequences (batched by length)."""
@@ -414,30 +431,55 @@ def _reversals(s: np.ndarray) -> int:
     return n
 
 
+_NOT_DOWNWARD = (None, "besides the outline there is a stroke that does not go down: one block per Generate",
+                 "a downward stroke does not start at the outline")
+
+
 def _not_downward(st) -> str | None:
     """Why the strokes besides a mass's outline (features.outline_index) are not its downward
     strokes, or None if they are: each must run mostly down (the stroke language: vertical or
-    tilted up to ~15 degrees) and start near the outline."""
+    tilted up to ~15 degrees) and start near the outline. (One compiled pass over the strokes
+    concatenated: the numpy version was ~30 small calls.)"""
     st = [s for s in st if len(s) >= 2]
     if len(st) < 2:
         return None
-    rows = [np.ascontiguousarray(s.T) for s in st]  # coordinate rows: fast reductions
-    ext = [r.max(axis=1) - r.min(axis=1) for r in rows]
-    k = F.outline_index([float(r[1].mean()) for r in rows], [max(e[0], e[2]) for e in ext],
-                        [e[1] for e in ext])
-    top = st[k]
-    size = float(max(ext[k][0], ext[k][2]))
-    sub = top[:: max(1, len(top) // 64)]
-    for i, s in enumerate(st):
+    sizes = np.array([len(s) for s in st], dtype=np.int64)
+    return _NOT_DOWNWARD[_not_downward_kernel(np.ascontiguousarray(np.concatenate(st), dtype=np.float64), sizes)]
+
+
+@njit(cache=True, nogil=True)
+def _not_downward_kernel(P, sizes):
+    """_not_downward on the points P (N, 3) of strokes of `sizes` (>= 2) points: 0 (they are
+    downward strokes), 1 (one does not go down) or 2 (one starts away from the outline)."""
+    n = len(sizes)
+    starts = np.zeros(n, np.int64)
+    for s in range(1, n):
+        starts[s] = starts[s - 1] + sizes[s - 1]
+    ext = np.empty((n, 3))
+    mh = np.empty(n)
+    for s in range(n):
+        a, b = starts[s], starts[s] + sizes[s]
+        for k in range(3):
+            ext[s, k] = P[a:b, k].max() - P[a:b, k].min()
+        mh[s] = F._sum(np.ascontiguousarray(P[a:b, 1])) / sizes[s]  # np.mean
+    w = np.maximum(ext[:, 0], ext[:, 2])
+    k = F._outline_k(mh, w, np.ascontiguousarray(ext[:, 1]))
+    size = w[k]
+    step = max(1, sizes[k] // 64)
+    for i in range(n):
         if i == k:
             continue
-        e = ext[i]
-        if e[1] < 0.8 * float(np.hypot(e[0], e[2])):
-            return "besides the outline there is a stroke that does not go down: one block per Generate"
-        hi = s[int(np.argmax(rows[i][1]))]
-        if float(np.sqrt(((sub - hi) ** 2).sum(axis=1)).min()) > 0.25 * size + 0.01:
-            return "a downward stroke does not start at the outline"
-    return None
+        if ext[i, 1] < 0.8 * np.hypot(ext[i, 0], ext[i, 2]):
+            return 1
+        a = starts[i]
+        hi = a + np.argmax(P[a:a + sizes[i], 1])
+        best = np.inf
+        for j in range(starts[k], starts[k] + sizes[k], step):
+            dx, dy, dz = P[j, 0] - P[hi, 0], P[j, 1] - P[hi, 1], P[j, 2] - P[hi, 2]
+            best = min(best, np.sqrt(dx * dx + dy * dy + dz * dz))
+        if best > 0.25 * size + 0.01:
+            return 2
+    return 0
 
 
 def _reason(label, scores: dict, p_none: float, st, geo, threshold: float, extra: str | None = None) -> str:
