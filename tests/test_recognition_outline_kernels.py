@@ -175,7 +175,8 @@ def test_douglas_peucker_and_corner_counts_equal_shapely():
             G._dp_keep(x, y, tol, keep, stack)
             # the same kept points as GEOS, and the same corners
             assert np.array_equal(closed[keep], shapely.get_coordinates(simp[j]))
-            assert G._corners(x, y, keep) == ref[j]
+            kept = np.flatnonzero(keep)
+            assert G._corners(x, y, kept, len(kept)) == ref[j]
             n += 1
     assert n == 400 * len(G._DP_TOLS)
 

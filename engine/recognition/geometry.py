@@ -209,7 +209,8 @@ def _peak_stats(turn, k):
     counts once."""
     n = len(turn)
     ext = np.empty(n + 2 * k)  # the ring with k points wrapped on either side
-    ext[:k], ext[k:n + k], ext[n + k:] = turn[n - k:], turn, turn[:k]
+    for i in range(n + 2 * k):
+        ext[i] = turn[(i - k) % n]
     is_pk = np.zeros(n, np.bool_)
     for i in range(n):
         mx = ext[i]
@@ -222,7 +223,12 @@ def _peak_stats(turn, k):
         if is_pk[i] and not (i > 0 and is_pk[i - 1]):
             pk[npk] = turn[i]
             npk += 1
-    pk = np.sort(pk[:npk])
+    for i in range(1, npk):  # (a few peaks: insertion sort)
+        q, j = pk[i], i - 1
+        while j >= 0 and pk[j] > q:
+            pk[j + 1] = pk[j]
+            j -= 1
+        pk[j + 1] = q
     tot = _psum(turn, 0, n) / (2 * k)  # a corner's turning is spread over ~2k points
     big = 0
     for i in range(npk):
@@ -322,16 +328,33 @@ def _hull(x, y):
     a Graham scan; here a monotone chain with the same orientation test, so the same vertices);
     fewer than 4 columns when the points are collinear."""
     n = len(x)
-    order = np.argsort(x, kind="mergesort")
-    ox, oy = x[order], y[order]
-    i = 0
-    while i < n - 1:  # equal x: by y
-        j = i
-        while j + 1 < n and ox[j + 1] == ox[i]:
-            j += 1
-        if j > i:
-            oy[i:j + 1] = np.sort(oy[i:j + 1])
-        i = j + 1
+    # sorted by x, then y (a merge sort of the indices)
+    idx, buf = np.arange(n), np.empty(n, np.int64)
+    w = 1
+    while w < n:
+        for lo in range(0, n, 2 * w):
+            mid, hi = min(lo + w, n), min(lo + 2 * w, n)
+            i, j, k = lo, mid, lo
+            while i < mid and j < hi:
+                a, b = idx[i], idx[j]
+                if x[b] < x[a] or (x[b] == x[a] and y[b] < y[a]):
+                    buf[k] = b
+                    j += 1
+                else:
+                    buf[k] = a
+                    i += 1
+                k += 1
+            while i < mid:
+                buf[k] = idx[i]
+                i += 1
+                k += 1
+            while j < hi:
+                buf[k] = idx[j]
+                j += 1
+                k += 1
+        idx, buf = buf, idx
+        w *= 2
+    ox, oy = x[idx], y[idx]
     H = np.empty(2 * n + 1, np.int64)
     h = 0
     for i in range(n):  # lower chain, counter-clockwise; a collinear or repeated point goes
@@ -581,13 +604,11 @@ def _dp_keep(x, y, tol, keep, stack):
 
 
 @njit(cache=True, nogil=True)
-def _corners(x, y, keep):
-    """Corners of a simplified closed ring (the kept points, the last repeating the first):
-    vertices where it turns by 20 degrees or more (Douglas-Peucker never drops a point it split
-    at, so a vertex may sit mid-side); the side into the first vertex is the one into the
+def _corners(x, y, idx, m):
+    """Corners of a simplified closed ring (the m kept points idx[:m], the last repeating the
+    first): vertices where it turns by 20 degrees or more (Douglas-Peucker never drops a point it
+    split at, so a vertex may sit mid-side); the side into the first vertex is the one into the
     closing point."""
-    idx = np.flatnonzero(keep)
-    m = len(idx)
     cnt = 0
     for v in range(m - 1):
         a0, a1 = (idx[m - 2], idx[m - 1]) if v == 0 else (idx[v - 1], idx[v])
@@ -643,7 +664,8 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     f[1] = abs(V3[1, 0])
     f[21] = min(n_strokes, 6) / 6
     vt = np.empty((2, 3))
-    vt[0], vt[1] = V3[:, 2], V3[:, 1]
+    for k in range(3):
+        vt[0, k], vt[1, k] = V3[k, 2], V3[k, 1]
     uv = np.dot(vt, c)  # the outline in its own plane (BLAS, as numpy's matmul)
     u, v = uv[0], uv[1]
     # closedness: an overshoot is cut where the last 45% comes back nearest to the start
@@ -674,18 +696,28 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     f[2] = min(d0[end] / L, 1.0)
     f[3] = over
     loop = np.empty((2, end + 2))  # the outline, closed
-    loop[0, :end + 1], loop[1, :end + 1] = u[:end + 1], v[:end + 1]
+    for i in range(end + 1):
+        loop[0, i], loop[1, i] = u[i], v[i]
     loop[0, end + 1], loop[1, end + 1] = u[0], v[0]
     rr = _resample(loop, R1)
-    ring = np.ascontiguousarray(rr[:, :RING])
+    ring = np.empty((2, RING))
+    for i in range(RING):
+        ring[0, i], ring[1, i] = rr[0, i], rr[1, i]
     x, y = ring[0], ring[1]
     diam = np.sqrt(sv0 ** 2 + sv1 ** 2) / np.sqrt(R1) * 2.5 + 1e-12
     # the drawing's size in metres: jitter, tremor and hooks weigh more on a small drawing
     f[22] = np.log(max(diam, 1e-3))
-    x1, y1 = np.empty(RING), np.empty(RING)
-    x1[:RING - 1], x1[RING - 1] = x[1:], x[0]
-    y1[:RING - 1], y1[RING - 1] = y[1:], y[0]
-    cr = x * y1 - x1 * y
+    # per edge i -> i + 1 (loops rather than array expressions: a kernel quicker to compile)
+    cr, sx, sy = np.empty(RING), np.empty(RING), np.empty(RING)
+    qxx, qyy, qxy = np.empty(RING), np.empty(RING), np.empty(RING)
+    for i in range(RING):
+        x0, y0 = x[i], y[i]
+        x1, y1 = (x[i + 1], y[i + 1]) if i + 1 < RING else (x[0], y[0])
+        cr[i] = x0 * y1 - x1 * y0
+        sx[i], sy[i] = x0 + x1, y0 + y1
+        qxx[i] = x0 * x0 + x1 * x1 + sx[i] * sx[i]
+        qyy[i] = y0 * y0 + y1 * y1 + sy[i] * sy[i]
+        qxy[i] = x0 * y0 + x1 * y1 + sx[i] * sy[i]
     A = _psum(cr, 0, RING) / 2
     if abs(A) < 1e-3 * diam * diam:  # a line or a stroke folded onto itself: no outline
         f[8:13] = 1.0
@@ -693,11 +725,10 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     # centroid and second moments of the enclosed region (shoelace, per edge u -> u1:
     # sum cr (u + u1) / 6A and sum cr (u u' + u1 u1' + (u + u1)(u + u1)') / 24A), and the
     # ellipse with the same moments
-    sx, sy = x + x1, y + y1
     cx, cy = np.dot(cr, sx) / (6 * A), np.dot(cr, sy) / (6 * A)
-    sxx = np.dot(cr, x * x + x1 * x1 + sx * sx) / (24 * A) - cx * cx
-    syy = np.dot(cr, y * y + y1 * y1 + sy * sy) / (24 * A) - cy * cy
-    sxy = np.dot(cr, x * y + x1 * y1 + sx * sy) / (24 * A) - cx * cy
+    sxx = np.dot(cr, qxx) / (24 * A) - cx * cx
+    syy = np.dot(cr, qyy) / (24 * A) - cy * cy
+    sxy = np.dot(cr, qxy) / (24 * A) - cx * cy
     S2 = np.empty((2, 2))
     S2[0, 0], S2[0, 1], S2[1, 0], S2[1, 1] = sxx, sxy, sxy, syy
     w, V = np.linalg.eigh(S2)
@@ -706,8 +737,10 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     M = np.empty((2, 2))
     M[0, 0], M[0, 1], M[1, 0], M[1, 1] = V[0, 0] / ax0, V[1, 0] / ax0, V[0, 1] / ax1, V[1, 1] / ax1
     both = np.empty((2, 2 * RING))
-    both[:, :RING] = ring
-    both[:, RING:] = np.dot(ring, coarse_t)
+    coarse = np.dot(ring, coarse_t)
+    for i in range(RING):
+        both[0, i], both[1, i] = x[i], y[i]
+        both[0, RING + i], both[1, RING + i] = coarse[0, i], coarse[1, i]
     Lxy = np.dot(np.asfortranarray(M), both)
     m0 = M[0, 0] * cx + M[0, 1] * cy
     m1 = M[1, 0] * cx + M[1, 1] * cy
@@ -717,8 +750,9 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
         dev[i] = abs(np.sqrt(lx * lx + ly * ly) - 1)
     f[6] = _psum(dev, 0, RING) * (1.0 / RING)
     f[23] = _psum(dev, RING, RING) * (1.0 / RING)
-    f[7] = dev[:RING].max()
-    f[24] = dev[RING:].max()
+    f[7], f[24] = dev[0], dev[RING]
+    for i in range(RING):
+        f[7], f[24] = max(f[7], dev[i]), max(f[24], dev[RING + i])
     f[20] = np.log(ax1 / max(ax0, 1e-12))
     area = abs(A)
     # k-corner fits (below) start the ring at its sharpest turn: Douglas-Peucker keeps the first
@@ -758,14 +792,17 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     else:
         f[4] = min(area / max(ha, 1e-18), 1.0)
         f[5] = 1.0
-    keep = np.empty(R1, np.bool_)
     level = _dp_levels(cx_, cy_, np.empty((R1, 2), np.int64))
+    idx = np.empty(R1, np.int64)
     counts = np.empty(len(dp_tols), np.int64)
     for t in range(len(dp_tols)):
         tol = dp_tols[t] * diam
+        m = 0
         for i in range(R1):
-            keep[i] = level[i] > tol
-        counts[t] = _corners(cx_, cy_, keep)
+            if level[i] > tol:
+                idx[m] = i
+                m += 1
+        counts[t] = _corners(cx_, cy_, idx, m)
     for q in range(len(dp_k)):
         f[8 + q] = 1.0
         for t in range(len(dp_tols)):
@@ -773,7 +810,10 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
                 f[8 + q] = dp_pos[t]
                 break
     # corners from the turning at two arc-length scales (about 3% and 6% of the perimeter)
-    f[13], f[14], f[15] = _peak_stats(np.roll(turn4, -r0), 4)
+    t4 = np.empty(RING)
+    for i in range(RING):
+        t4[i] = turn4[(i + r0) % RING]
+    f[13], f[14], f[15] = _peak_stats(t4, 4)
     f[16], f[17], f[18] = _peak_stats(_turning(xr, yr, 8), 8)
     return f
 
