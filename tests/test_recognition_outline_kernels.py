@@ -22,6 +22,8 @@ shapely = pytest.importorskip("shapely")
 from buildingsketch.engine.recognition import geometry as G  # noqa: E402
 
 TRUTH = Path(__file__).parent / "data" / "outline_features_truth.npz"
+# the kernels port GEOS 3.14's algorithms (before 3.12 its rotated rectangle was another one)
+geos_3_12 = pytest.mark.skipif(shapely.geos_version < (3, 12, 0), reason="GEOS before 3.12")
 
 
 def _truth_cases():
@@ -82,6 +84,7 @@ def _point_sets(rng, count):
         yield P * 10 ** rng.uniform(-2, 1) + rng.uniform(-1, 1, 2)
 
 
+@geos_3_12
 def test_hull_and_minimum_rectangle_equal_shapely():
     rng = np.random.default_rng(11)
     checked = 0
@@ -158,6 +161,7 @@ def _rings(rng, count):
         yield np.ascontiguousarray(P * 10 ** rng.uniform(-2, 0.7))
 
 
+@geos_3_12
 def test_douglas_peucker_and_corner_counts_equal_shapely():
     rng = np.random.default_rng(12)
     keep = np.empty(G.RING + 1, np.bool_)
