@@ -1,10 +1,14 @@
-"""The recognizer at run time: onnxruntime + numpy only (torch is a training-time dependency).
+"""The recognizer at run time: onnxruntime, numpy and the numba kernels of features.py and
+geometry.py (torch is a training-time dependency).
 
 Models (in `buildingsketch/assets/models/`, made by `buildingsketch train`):
   * recognizer.onnx: an LSTM embedding network, input `x` float32 (B, T, 11) with T dynamic,
     output `embedding` float32 (B, 32), L2-normalised.
   * recognizer.json: the trained cosine-classifier head (one unit vector per trained class,
-    including the background class `__none__`), the logit scale and the calibrated threshold.
+    including the background class `__none__`), the logit scale and the calibrated threshold;
+    "members": the heads of the other networks of the classifier ensemble, recognizer_K.onnx
+    (`buildingsketch train --part classifier --member K`), same input and output. The
+    probabilities are the mean of the members' softmaxes.
   * segmenter.onnx: a PointNet, inputs `x` float32 (B, N, 26) and `mask` float32 (B, N), output
     `logits` float32 (B, N, 3); N dynamic (up to 500 points; more are subsampled). Post-processing:
     each run between corners takes its majority label, then tiny runs are merged (§4.2).
@@ -68,6 +72,22 @@ def _session(path: Path, threads: int):
     so.use_deterministic_compute = True
     so.log_severity_level = 3
     return ort.InferenceSession(str(path), sess_options=so, providers=["CPUExecutionProvider"])
+
+
+@dataclass
+class _Member:
+    """One network of the classifier ensemble: its session and its head (trained unit vectors
+    by class name; W / WT / mask over the registered types are set by _build_prototypes)."""
+    file: str
+    sess: object
+    inp: str
+    scale: float
+    dim: int
+    trained: dict
+    W: np.ndarray | None = None
+    valid: np.ndarray | None = None
+    WT: np.ndarray | None = None
+    mask: np.ndarray | None = None
 
 
 def _sha256(path: Path) -> str:
@@ -174,13 +194,24 @@ class Recognizer:
         if int(self._meta.get("features", F.CLS_FEATURES)) != F.CLS_FEATURES:
             raise RuntimeError(f"{meta} was trained with {self._meta.get('features')} features, this code "
                                f"computes {F.CLS_FEATURES}: retrain (`buildingsketch train`)")
-        self._sess = _session(rec, threads)
-        self._in = self._sess.get_inputs()[0].name
-        self.scale = float(self._meta["scale"])
         self.seq = tuple(int(v) for v in self._meta.get("seq", F.SEQ_DEFAULT))
         self.threshold = float(self._meta.get("threshold", 0.5))
-        self._trained = {n: np.asarray(w, dtype=np.float32) for n, w in
-                         zip(self._meta["classes"], self._meta["weights"])}
+        # the classifier ensemble: recognizer.onnx with the head in recognizer.json, then the
+        # members trained with `buildingsketch train --member K` (each its own LSTM and head);
+        # the probabilities are the mean over the members (independently trained networks err on
+        # different drawings)
+        heads = [{"onnx": "recognizer.onnx", **self._meta}] + [m for m in self._meta.get("members", []) if m]
+        self._members = []
+        for h in heads:
+            path = self.dir / str(h["onnx"])
+            if Path(str(h["onnx"])).name != str(h["onnx"]) or not path.exists():
+                raise FileNotFoundError(f"recognizer ensemble member {h['onnx']!r} missing in {self.dir}")
+            sess = _session(path, threads)
+            self._members.append(_Member(str(h["onnx"]), sess, sess.get_inputs()[0].name, float(h["scale"]),
+                                         int(h.get("dim", self._meta["dim"])),
+                                         {n: np.asarray(w, dtype=np.float32) for n, w in zip(h["classes"], h["weights"])}))
+        self._sess, self._in, self.scale = self._members[0].sess, self._members[0].inp, self._members[0].scale
+        self._trained = self._members[0].trained
         arb = self._meta.get("arbiter")
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
         seg = self.dir / "segmenter.onnx"
@@ -194,8 +225,9 @@ class Recognizer:
         """Run the models and the compiled kernels once, so that the user's first stroke does not
         pay for it: onnxruntime's first runs, and numba's compilation (seconds) or loading from
         its cache (features.py, geometry.py, _not_downward), by a full predict of a cuboid."""
-        for T in (F.seq_len(1, self.seq), F.seq_len(5, self.seq)):
-            self._sess.run(None, {self._in: np.zeros((1, T, F.CLS_FEATURES), np.float32)})
+        for m in self._members:
+            for T in (F.seq_len(1, self.seq), F.seq_len(5, self.seq)):
+                m.sess.run(None, {m.inp: np.zeros((1, T, F.CLS_FEATURES), np.float32)})
         if self._seg is not None:
             for n in (100, 500):
                 self._seg.run(None, {"x": np.zeros((1, n, F.SEG_FEATURES), np.float32),
@@ -214,21 +246,31 @@ class Recognizer:
         except Exception as e:  # pragma: no cover - a broken kernel
             self._warm_up_error = f"{type(e).__name__}: {e}"
 
-    def embed(self, feats: list[np.ndarray]) -> np.ndarray:
-        """Embeddings (K, D) for classifier feature sequences (batched by length)."""
-        out = np.zeros((len(feats), int(self._meta["dim"])), np.float32)
+    def embed(self, feats: list[np.ndarray], member: int = 0) -> np.ndarray:
+        """Embeddings (K, D) of one ensemble member for classifier feature sequences (batched
+        by length)."""
+        m = self._members[member]
+        out = np.zeros((len(feats), m.dim), np.float32)
         by_len: dict[int, list[int]] = {}
         for i, f in enumerate(feats):
             by_len.setdefault(len(f), []).append(i)
         for T, idx in sorted(by_len.items()):
             x = np.stack([feats[i] for i in idx]).astype(np.float32)
-            out[idx] = self._sess.run(None, {self._in: x})[0]
+            out[idx] = m.sess.run(None, {m.inp: x})[0]
         return out
 
-    def _prototype(self, t) -> np.ndarray | None:
+    def scores(self, feats: list[np.ndarray]) -> np.ndarray:
+        """(K, n_types + 1) probabilities over the registered types plus the background class:
+        the mean over the ensemble's members."""
+        P = self.probabilities(self.embed(feats, 0), 0)
+        for k in range(1, len(self._members)):
+            P += self.probabilities(self.embed(feats, k), k)
+        return P * (1.0 / len(self._members))
+
+    def _prototype(self, t, member: int = 0) -> np.ndarray | None:
         from buildingsketch.engine.recognition import augment
 
-        key = _type_key(t) + (self.model_hashes().get("recognizer.onnx", ""),)
+        key = _type_key(t) + (self.model_hashes().get(self._members[member].file, ""),)
         with _PROTO_LOCK:
             if key in _PROTO_CACHE:
                 return _PROTO_CACHE[key]
@@ -245,7 +287,7 @@ class Recognizer:
             feats = []
         proto = None
         if len(feats) >= 8:
-            e = self.embed(feats).mean(axis=0)
+            e = self.embed(feats, member).mean(axis=0)
             proto = (e / max(np.linalg.norm(e), 1e-9)).astype(np.float32)
         elif not self.errors or t.name not in self.errors[-1]:
             self.errors.append(f"plug-in {t.name!r}: template gave too few usable samples")
@@ -254,25 +296,32 @@ class Recognizer:
         return proto
 
     def _build_prototypes(self):
-        rows, self.prototype_source = [], {}
-        for t in self.registry:
-            if t.name in self._trained:
-                rows.append(self._trained[t.name])
-                self.prototype_source[t.name] = "trained"
-            else:
-                p = self._prototype(t)
-                rows.append(p if p is not None else np.full(int(self._meta["dim"]), np.nan, np.float32))
-                self.prototype_source[t.name] = "template" if p is not None else "failed"
-        rows.append(self._trained[NONE_CLASS])
+        self.prototype_source = {}
+        for k, m in enumerate(self._members):
+            rows = []
+            for t in self.registry:
+                if t.name in m.trained:
+                    rows.append(m.trained[t.name])
+                    src = "trained"
+                else:
+                    p = self._prototype(t, k)
+                    rows.append(p if p is not None else np.full(m.dim, np.nan, np.float32))
+                    src = "template" if p is not None else "failed"
+                if k == 0 or src == "failed":
+                    self.prototype_source[t.name] = src
+            rows.append(m.trained[NONE_CLASS])
+            W = np.stack(rows).astype(np.float32)
+            valid = np.isfinite(W).all(axis=1)
+            W[~valid] = 0.0
+            m.W, m.valid = W, valid
+            m.WT = np.ascontiguousarray((m.scale * W).T)  # scaled, for one matmul
+            m.mask = np.where(valid, 0.0, -np.inf).astype(np.float32)[None]
+        m0 = self._members[0]
+        self._W, self._valid, self._WT, self._mask = m0.W, m0.valid, m0.WT, m0.mask
         # the mass types the arbiter knows, by their index among the registered types
         self._mass_idx = None
         if self.arbiter is not None and all(n in self.names for n in self.arbiter.classes):
             self._mass_idx = np.array([self.names.index(n) for n in self.arbiter.classes])
-        self._W = np.stack(rows).astype(np.float32) if rows else np.zeros((0, int(self._meta["dim"])), np.float32)
-        self._valid = np.isfinite(self._W).all(axis=1)
-        self._W[~self._valid] = 0.0
-        self._WT = np.ascontiguousarray((self.scale * self._W).T)  # scaled, for one matmul
-        self._mask = np.where(self._valid, 0.0, -np.inf).astype(np.float32)[None]
 
     def _empty(self, st=None) -> Prediction:
         if not self.names:
@@ -284,9 +333,11 @@ class Recognizer:
             why = "unrecognized: nothing to recognize (no stroke with any extent)"
         return Prediction(None, 0.0, {n: 0.0 for n in self.names}, why)
 
-    def probabilities(self, emb: np.ndarray) -> np.ndarray:
-        """(K, n_types + 1) softmax over registered types plus the background class."""
-        logits = emb @ self._WT + self._mask
+    def probabilities(self, emb: np.ndarray, member: int = 0) -> np.ndarray:
+        """(K, n_types + 1) softmax over registered types plus the background class, for one
+        ensemble member's embeddings."""
+        m = self._members[member]
+        logits = emb @ m.WT + m.mask
         p = np.exp(logits - logits.max(axis=1, keepdims=True))
         return p / p.sum(axis=1, keepdims=True)
 
@@ -299,8 +350,15 @@ class Recognizer:
         f = F.classifier_features(st, self.seq, keep)
         if f is None or not self.names:
             return self._empty(st)
-        e = self._sess.run(None, {self._in: f[None]})[0]
-        return self._decide(self.probabilities(e)[0], st, keep)
+        x = f[None]
+        m = self._members[0]
+        p = self.probabilities(m.sess.run(None, {m.inp: x})[0], 0)[0]
+        for k in range(1, len(self._members)):
+            m = self._members[k]
+            p += self.probabilities(m.sess.run(None, {m.inp: x})[0], k)[0]
+        if len(self._members) > 1:
+            p *= 1.0 / len(self._members)
+        return self._decide(p, st, keep)
 
     def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
         """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the
@@ -359,7 +417,7 @@ class Recognizer:
                 feats.append(f)
                 idx.append((i, st, keep))
         if feats:
-            P = self.probabilities(self.embed(feats))
+            P = self.scores(feats)
             for (i, st, keep), p in zip(idx, P):
                 out[i] = self._decide(p, st, keep)
         return out  # type: ignore[return-value]

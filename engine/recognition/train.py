@@ -1,7 +1,7 @@
 """Training for the recognizer and the segmenter (`buildingsketch train`; needs torch).
 
     buildingsketch train [--out DIR] [--seed 0] [--quick] [--minutes 10] [--human 0.5]
-                         [--part all|classifier|segmenter|arbiter|eval]
+                         [--part all|classifier|segmenter|arbiter|eval] [--member K]
 
 1. Data, all from the registry: every registered type's template, augmented (augment.py, train
    level), and for the built-ins a share (`--human`) drawn by the human drawing model instead
@@ -20,6 +20,9 @@
    (BuildingSketch §4.2).
 4. The mass arbiter (geometry.py): a small MLP on outline fits + the LSTM's mass log-ratios,
    fitted (scipy L-BFGS) on fresh samples against the exported LSTM.
+   `--member K` (K >= 1) trains another member of the classifier ensemble (its own seed:
+   `--seed`), written as recognizer_K.onnx with its head in recognizer.json's "members"; the
+   run-time probabilities are the mean over all members (runtime.Recognizer.scores).
 5. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
    confidence threshold on held-out samples plus negatives, evaluate on a separate held-out test
    set (its own seeds, harder noise) and write metrics.json, confusion.png and SHA256SUMS.
@@ -360,7 +363,12 @@ def _export(model, args, path: Path, input_names, dynamic_axes, output_names):
         raise RuntimeError(f"{path.name}: exporter wrote external data")
 
 
-def export_models(emb, seg, out: Path, log=print):
+def member_file(member: int) -> str:
+    """The ONNX file of classifier ensemble member `member` (0: the first, recognizer.onnx)."""
+    return "recognizer.onnx" if member == 0 else f"recognizer_{member}.onnx"
+
+
+def export_models(emb, seg, out: Path, log=print, member: int = 0):
     import onnxruntime as ort
     import torch
 
@@ -369,10 +377,10 @@ def export_models(emb, seg, out: Path, log=print):
     worst = {}
     with torch.no_grad():
         if emb is not None:
-            _export(emb, (torch.zeros(1, 64, F.CLS_FEATURES),), out / "recognizer.onnx", ["x"],
+            _export(emb, (torch.zeros(1, 64, F.CLS_FEATURES),), out / member_file(member), ["x"],
                     {"x": {0: "batch", 1: "seq"}, "embedding": {0: "batch"}}, ["embedding"])
             # check onnxruntime against torch at several lengths
-            s1 = ort.InferenceSession(str(out / "recognizer.onnx"), providers=["CPUExecutionProvider"])
+            s1 = ort.InferenceSession(str(out / member_file(member)), providers=["CPUExecutionProvider"])
             worst["recognizer"] = 0.0
             for T in (1, 8, 64, 96, 300):
                 x = rng.normal(size=(2, T, F.CLS_FEATURES)).astype(np.float32)
@@ -423,7 +431,7 @@ def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
         keep: dict = {}
         feats.append(F.classifier_features(F.as_strokes(s), rec.seq, keep))
         tops.append(keep.get("top"))
-    P = rec.probabilities(rec.embed(feats))
+    P = rec.scores(feats)
     X = np.stack([G.MassArbiter.inputs(G.outline_features(F.as_strokes(s), t), p[idx])
                   for s, t, p in zip(S, tops, P)])
     return X, np.asarray(y)
@@ -702,10 +710,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="share of built-in samples drawn by the human drawing model (human.py) instead of templates")
     parser.add_argument("--mass-boost", type=float, default=1.0,
                         help="samples of the built-in mass types, as a multiple of --per-class")
+    parser.add_argument("--member", type=int, default=0,
+                        help="with --part classifier: which member of the classifier ensemble to train "
+                             "(0: recognizer.onnx; K >= 1: recognizer_K.onnx, give it its own --seed)")
     parser.add_argument("--no-progress", action="store_true")
 
 
 def run(args) -> int:
+    part = getattr(args, "part", "all")
+    member = int(getattr(args, "member", 0) or 0)
+    if member < 0 or (member > 0 and part != "classifier"):
+        print("buildingsketch train: --member K (K >= 1) goes with --part classifier", file=sys.stderr)
+        return 2
     import torch
 
     torch.set_num_threads(1)
@@ -735,7 +751,9 @@ def run(args) -> int:
     if len(reg) == 0:
         log("no registered block types")
         return 2
-    part = getattr(args, "part", "all")
+    if member > 0 and not (out / "recognizer.json").exists():
+        log(f"--member {member}: {out} has no recognizer.json (train member 0 first)")
+        return 2
     log(f"training ({part}) on {len(reg)} types: {', '.join(reg.names)}")
     emb = seg = None
     hist_c = hist_s = []
@@ -759,12 +777,23 @@ def run(args) -> int:
                                           time.time() + share * remaining, progress, log)
     if part in ("all", "segmenter"):
         seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
-    diffs = export_models(emb, seg, out, log) if part not in ("eval", "arbiter") else {}
+    diffs = export_models(emb, seg, out, log, member) if part not in ("eval", "arbiter") else {}
     if emb is not None:
-        meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "dim": DIM, "scale": SCALE, "margin": MARGIN,
-                "hidden": HIDDEN, "classes": cls_names[:len(reg) + 1],
-                "weights": np.round(W[:len(reg) + 1], 6).tolist(),
-                "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
+        head = {"classes": cls_names[:len(reg) + 1], "weights": np.round(W[:len(reg) + 1], 6).tolist(),
+                "scale": SCALE, "dim": DIM, "seed": args.seed}
+        old = json.loads((out / "recognizer.json").read_text()) if (out / "recognizer.json").exists() else {}
+        if member == 0:
+            meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "dim": DIM, "scale": SCALE, "margin": MARGIN,
+                    "hidden": HIDDEN, "classes": head["classes"], "weights": head["weights"],
+                    "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
+            if old.get("members") and old.get("features") == F.CLS_FEATURES and old.get("seq") == list(SEQ):
+                meta["members"] = old["members"]  # the other members stay valid: each has its own head
+        else:
+            meta = old
+            members = list(meta.get("members", []))
+            members += [None] * (member - len(members))
+            members[member - 1] = {"onnx": member_file(member), **head}
+            meta["members"] = members
         (out / "recognizer.json").write_text(json.dumps(meta))
     if part in ("all", "classifier", "arbiter"):
         na = 40 if q else args.arbiter_samples
@@ -773,7 +802,13 @@ def run(args) -> int:
     n_test = 40 if q else 300
     metrics = evaluate(out, reg, args.seed, n_test, 60 if q else 600, 60 if q else 400, progress, log)
     metrics.update({"seed": args.seed, "quick": bool(q)})
-    metrics["classifier"] = (prev.get("classifier", {}) if emb is None else {
+    key = "classifier" if member == 0 else f"classifier_member_{member}"
+    for k in prev:  # the other ensemble members' training records stay
+        if k.startswith("classifier_member_") and k != key:
+            metrics[k] = prev[k]
+    if member > 0:
+        metrics["classifier"] = prev.get("classifier", {})
+    metrics[key] = (prev.get(key, {}) if emb is None else {
         "samples": len(X), "classes_trained": len(cls_names), "aux_families": n_aux, "epochs": len(hist_c),
         "history": hist_c, "params": int(sum(p.numel() for p in emb.parameters())),
         "train_seconds": round(time.time() - t_start, 1)})
@@ -786,7 +821,8 @@ def run(args) -> int:
     metrics["onnx_vs_torch_max_abs_diff"] = {**prev.get("onnx_vs_torch_max_abs_diff", {}), **diffs}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     sums = []
-    for name in ("recognizer.onnx", "recognizer.json", "segmenter.onnx"):
+    for name in ["recognizer.onnx", "recognizer.json", "segmenter.onnx"] + sorted(
+            p.name for p in out.glob("recognizer_*.onnx")):
         if (out / name).exists():
             sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
     (out / "SHA256SUMS").write_text("\n".join(sums) + "\n")
