@@ -5,8 +5,9 @@
     r = Recognizer(registry, threads=1)
     r.predict(strokes); r.segment(points); r.model_hashes()
 
-Run time needs only onnxruntime and numpy; training (`buildingsketch train`, train.py) needs
-torch. See docs/recognition.md.
+Run time needs onnxruntime, numpy and numba (the feature and outline-fit kernels, compiled on
+first use and cached on disk); training (`buildingsketch train`, train.py) needs torch. See
+docs/recognition.md.
 """
 from buildingsketch.engine.recognition.runtime import Prediction, Recognizer, get_recognizer, recognize
 

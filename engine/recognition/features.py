@@ -28,11 +28,6 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-try:  # np.interp's compiled core: the same numbers without the Python wrapper (called ~10 times per recognize())
-    from numpy._core.multiarray import interp as _interp
-except ImportError:  # pragma: no cover - another numpy layout
-    _interp = np.interp
-
 CLS_FEATURES = 11
 MAX_STROKES = 12
 MAX_POINTS = 100_000
@@ -81,15 +76,6 @@ def as_strokes(strokes) -> list[np.ndarray]:
         if len(a):
             out.append(a)
     return out
-
-
-def _resample(p: np.ndarray, n: int) -> np.ndarray:
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return np.repeat(p[:1], n, axis=0)
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([_interp(t, s, p[:, k]) for k in range(3)], 1)
 
 
 # ---------------------------------------------------------------- compiled kernels
