@@ -36,7 +36,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from buildingsketch.engine.recognition.features import declutter_stroke, outline_index
+from buildingsketch.engine.recognition.features import _interp_into, declutter_stroke, outline_index
+from buildingsketch.engine.recognition.features import _psum as _psum_rows
 
 GEO_NAMES = (
     "flatness", "horizontal", "gap", "overshoot", "rect_fill", "rect_dist", "ell_mean", "ell_max",
@@ -73,63 +74,11 @@ _COARSE_T = np.ascontiguousarray(_circular_smoother(RING, 8).T)
 # features are discrete: a different rounding at a tolerance would change a count).
 
 
-@njit(cache=True, nogil=True)
-def _psum_block(a, lo, n):
-    """numpy's sum of a block of n <= 128 floats a[lo:lo + n]: 8 interleaved partial sums."""
-    if n < 8:
-        s = 0.0
-        for i in range(lo, lo + n):
-            s += a[i]
-        return s
-    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
-    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
-    i = 8
-    while i < n - n % 8:
-        r0 += a[lo + i]
-        r1 += a[lo + i + 1]
-        r2 += a[lo + i + 2]
-        r3 += a[lo + i + 3]
-        r4 += a[lo + i + 4]
-        r5 += a[lo + i + 5]
-        r6 += a[lo + i + 6]
-        r7 += a[lo + i + 7]
-        i += 8
-    s = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    while i < n:
-        s += a[lo + i]
-        i += 1
-    return s
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _psum(a, lo, n):
-    """numpy's pairwise sum of a[lo:lo + n] (its float add.reduce), so the same rounding: blocks
-    of <= 128, halves split at a multiple of 8 (an explicit stack: numba's cache does not keep
-    recursive functions)."""
-    if n <= 128:
-        return _psum_block(a, lo, n)
-    node = np.empty((64, 3), np.int64)  # (lo, n, children pushed)
-    val = np.empty(64)
-    node[0, 0], node[0, 1], node[0, 2] = lo, n, 0
-    sp, vp = 1, 0
-    while sp:
-        l0, m, st = node[sp - 1, 0], node[sp - 1, 1], node[sp - 1, 2]
-        if m <= 128:
-            sp -= 1
-            val[vp] = _psum_block(a, l0, m)
-            vp += 1
-        elif st == 0:
-            node[sp - 1, 2] = 1
-            m2 = m // 2
-            m2 -= m2 % 8
-            node[sp, 0], node[sp, 1], node[sp, 2] = l0 + m2, m - m2, 0  # right, then left on top
-            node[sp + 1, 0], node[sp + 1, 1], node[sp + 1, 2] = l0, m2, 0
-            sp += 2
-        else:
-            sp -= 1
-            vp -= 1
-            val[vp - 1] = val[vp - 1] + val[vp]  # left + right
-    return val[0]
+    """numpy's pairwise sum of a[lo:lo + n] for a contiguous 1-D array (features._psum, which
+    works on rows of 2-D arrays)."""
+    return _psum_rows(a.reshape(1, a.shape[0]), 0, lo, n)
 
 
 try:  # np.linalg.eigh's own gufunc: the same numbers without the wrapper's errstate overhead
@@ -139,23 +88,6 @@ try:  # np.linalg.eigh's own gufunc: the same numbers without the wrapper's errs
         return _umath_linalg.eigh_lo(a, signature="d->dd")
 except ImportError:  # pragma: no cover - a numpy without that module
     _eigh = np.linalg.eigh
-
-
-@njit(cache=True, nogil=True)
-def _interp_row(t, s, fp, out):
-    """np.interp(t, s, fp) for sorted t within [s[0], s[-1]] (its formula, so the same numbers;
-    s may repeat a value: a zero-length step)."""
-    m = len(s)
-    j = 0
-    for i in range(len(t)):
-        x = t[i]
-        while j + 1 < m and s[j + 1] <= x:
-            j += 1
-        if j == m - 1 or s[j] == x:
-            out[i] = fp[j]
-        else:
-            slope = (fp[j + 1] - fp[j]) / (s[j + 1] - s[j])
-            out[i] = slope * (x - s[j]) + fp[j]
 
 
 @njit(cache=True, nogil=True)
@@ -185,7 +117,7 @@ def _resample(P, n=RING + 1, seg=None):
     t[n - 1] = L
     out = np.empty((d, n))
     for k in range(d):
-        _interp_row(t, s, P[k], out[k])
+        _interp_into(out[k], t, s, P[k])
     return out
 
 
