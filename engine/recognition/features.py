@@ -32,7 +32,7 @@ CLS_FEATURES = 11
 MAX_STROKES = 12
 MAX_POINTS = 100_000
 SEG_SCALES = (0.006, 0.012, 0.02, 0.03, 0.045, 0.07, 0.1)
-SEG_FEATURES = 5 + 3 * len(SEG_SCALES)
+SEG_FEATURES = 6 + 3 * len(SEG_SCALES)
 SEG_MAX_POINTS = 500
 
 
@@ -683,8 +683,41 @@ def seg_subsample(n: int) -> np.ndarray:
     return np.round(np.linspace(0, n - 1, SEG_MAX_POINTS)).astype(np.int64)
 
 
+SEG_CLOSED_GAP = 0.25  # end-to-start gap / path length up to which an outline is a closed loop
+SEG_OVER_FOLLOW = 0.05  # an overshoot stays within 5% of the path length of the loop's start
+
+
+def seg_loop_end(p: np.ndarray, s: np.ndarray) -> int:
+    """Index of the last point of a closed loop's cycle (an overshoot past the start cut off), or
+    -1 for an open stroke. p (n, 3), s its arc length. The overshoot rule is geometry.py's: where
+    the last 45% comes back nearest the start, and the part after it runs back over the start."""
+    n = len(p)
+    L = float(s[-1])
+    if n < 8 or L <= 0:
+        return -1
+    d0 = np.sqrt(((p - p[0]) ** 2).sum(axis=1))
+    lo = int(0.55 * n)
+    j = lo + int(np.argmin(d0[lo:]))
+    end = n - 1
+    if d0[j] < min(d0[-1] - 1e-12, 0.15 * L):
+        # the tail after j must run back over the beginning (an H drawn from its waist comes back
+        # near its start half way, with no overshoot)
+        head = p[: min(n, int(np.searchsorted(s, s[-1] - s[j])) + 9)]
+        gap2 = ((p[j:, None, :] - head[None]) ** 2).sum(axis=2)
+        if float(gap2.min(axis=1).max()) <= (SEG_OVER_FOLLOW * L) ** 2:
+            end = j
+    if d0[end] > SEG_CLOSED_GAP * float(s[end]):
+        return -1
+    return end
+
+
 def segment_features(points: np.ndarray) -> np.ndarray:
-    """(N, SEG_FEATURES) float32 per-point features for one stroke (N >= 2, finite)."""
+    """(N, SEG_FEATURES) float32 per-point features for one stroke (N >= 2, finite).
+
+    A closed loop (seg_loop_end) is read as a cycle: the neighbourhoods of the points near the
+    seam reach across it (over the straight bridge of the closure gap), so a corner where the
+    loop was started has context on both sides; an overshoot's points keep the open reading.
+    The last column says which reading a point got."""
     p = np.asarray(points, dtype=np.float64)
     n = len(p)
     seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -698,9 +731,23 @@ def segment_features(points: np.ndarray) -> np.ndarray:
 
     k = len(SEG_SCALES)
     d = np.asarray(SEG_SCALES)[:, None] * L  # (k, 1)
-    tt = np.concatenate([(s[None] - d).ravel(), (s[None] + d).ravel()])
-    tt = np.clip(tt, 0.0, L)
+    lo, hi = s[None] - d, s[None] + d
+    tt = np.clip(np.concatenate([lo.ravel(), hi.ravel()]), 0.0, L)
     q = np.stack([np.interp(tt, s, p[:, j]) for j in range(3)], -1).reshape(2, k, n, 3)
+    span = np.minimum(hi, L) - np.maximum(lo, 0.0)
+    cyc = np.zeros(n, dtype=bool)
+    e = seg_loop_end(p, s)
+    if e > 0:
+        # the cycle: p[0..e], then the bridge back to p[0]; arc length Lc
+        Lc = float(s[e]) + float(np.linalg.norm(p[e] - p[0]))
+        sc = np.concatenate([s[:e + 1], [Lc]])
+        pc = np.concatenate([p[:e + 1], p[:1]])
+        cyc[:e + 1] = True
+        m = e + 1
+        tc = np.concatenate([(lo[:, :m] % Lc).ravel(), (hi[:, :m] % Lc).ravel()])
+        qc = np.stack([np.interp(tc, sc, pc[:, j]) for j in range(3)], -1).reshape(2, k, m, 3)
+        q[:, :, :m] = qc
+        span[:, :m] = 2 * d
     pa, pb = q[0], q[1]
     a = pa - p[None]
     b = pb - p[None]
@@ -708,11 +755,11 @@ def segment_features(points: np.ndarray) -> np.ndarray:
     nb = np.linalg.norm(b, axis=2)
     cosang = np.where((na > 1e-9) & (nb > 1e-9), np.sum(a * b, axis=2) / np.maximum(na * nb, 1e-12), -1.0)
     chord = np.linalg.norm(pb - pa, axis=2)
-    span = np.minimum(s[None] + d, L) - np.maximum(s[None] - d, 0.0)
     ratio = np.where(span > 1e-9, chord / np.maximum(span, 1e-12), 1.0)
     # how far the point is from the chord of its neighbourhood, relative to the scale
     dev = np.minimum(np.linalg.norm(p[None] - 0.5 * (pa + pb), axis=2) / d, 2.0)
     feats.append(np.stack([cosang, ratio, dev], -1).transpose(1, 0, 2).reshape(n, 3 * k))
+    feats.append(cyc[:, None].astype(np.float64))
     return np.concatenate(feats, axis=1).astype(np.float32)
 
 

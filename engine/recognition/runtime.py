@@ -216,6 +216,11 @@ class Recognizer:
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
         seg = self.dir / "segmenter.onnx"
         self._seg = _session(seg, threads) if seg.exists() else None
+        if self._seg is not None:
+            width = self._seg.get_inputs()[0].shape[-1]
+            if isinstance(width, int) and width != F.SEG_FEATURES:
+                raise RuntimeError(f"{seg} was trained with {width} features per point, this code computes "
+                                   f"{F.SEG_FEATURES}: retrain (`buildingsketch train --part segmenter`)")
         self.names = list(registry.names)
         self._build_prototypes()
         self._warm_up()
