@@ -126,3 +126,17 @@ def test_train_member_needs_classifier_part(tmp_path):
     args = parser.parse_args(["--part", "arbiter", "--member", "1", "--out", str(tmp_path)])
     assert train.run(args) == 2  # refused before anything is trained or written (no torch needed)
     assert not any(tmp_path.iterdir())
+
+
+def test_segmenter_members_are_averaged(tmp_path, reg):
+    d, _ = _copy_models(tmp_path)
+    one = Recognizer(reg, models=d)
+    shutil.copy(d / "segmenter.onnx", d / "segmenter_1.onnx")
+    two = Recognizer(reg, models=d)
+    assert len(one._segs) == 1 and len(two._segs) == 2
+    t = np.linspace(0, 2 * np.pi, 200)
+    p = np.stack([0.2 * np.cos(t), np.full(200, 1.0), 0.1 * np.sin(t)], 1)
+    # two copies of one network: their mean is that network's probabilities
+    assert np.allclose(one._seg_probs(p), two._seg_probs(p), atol=1e-6)
+    assert np.array_equal(one.segment(p), two.segment(p))
+    assert "segmenter_1.onnx" in two.model_hashes()

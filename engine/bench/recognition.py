@@ -74,6 +74,7 @@ def run(quick: bool = False) -> list[dict]:
     n_shift = 30 if quick else 500  # per type: at 200 one drawing is 0.5% of a class, the size of the differences we look for
     n_neg = 60 if quick else 600
     n_seg = 40 if quick else 200
+    n_ff = 40 if quick else 1000  # freeform outlines for the facade-segment figure
     n_lat = 40 if quick else 200  # per stroke count
     rows = []
 
@@ -157,13 +158,18 @@ def run(quick: bool = False) -> list[dict]:
     # freeform outlines only: every facade segment right (corners in order within 2% of the
     # perimeter, every line / curve run of the right kind: evaluation.segments_right)
     freeform_outline = reg["freeform"].outline_template
+    # (1,000 outlines: at 200 one seed's figure moved by +-3%, more than the differences looked
+    # for; the first 200 are the earlier stops' set, reported beside it)
     rng_f = np.random.default_rng(90213)
     ff = []
-    for _ in range(n_seg):
+    for _ in range(n_ff):
         s, lab = freeform_outline(rng_f)
         ff.append(aug.augment_labeled(s[0], lab, rng_f, "test"))
-    rows.append(_row("segmentation: freeform outlines with every facade segment right",
-                     np.mean([E.segments_right(rec.segment(p), lab) for p, lab in ff]), "fraction", ">= 0.8"))
+    ok = [E.segments_right(rec.segment(p), lab) for p, lab in ff]
+    rows.append(_row(f"segmentation: freeform outlines with every facade segment right ({n_ff})",
+                     np.mean(ok), "fraction", ">= 0.8"))
+    if n_ff > 200:
+        rows.append(_row("  the same, first 200 (earlier stops' set)", np.mean(ok[:200]), "fraction"))
 
     # latency: real drawings with 1-5 strokes (the shifted set grouped by stroke count)
     pool = E.shifted_set(reg, 12 if quick else 60, seed=90212)

@@ -214,13 +214,18 @@ class Recognizer:
         self._trained = self._members[0].trained
         arb = self._meta.get("arbiter")
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
+        # the segmenter, and the other members of its ensemble (segmenter_K.onnx, `buildingsketch
+        # train --part segmenter --member K`): per-point probabilities are their mean
         seg = self.dir / "segmenter.onnx"
-        self._seg = _session(seg, threads) if seg.exists() else None
-        if self._seg is not None:
-            width = self._seg.get_inputs()[0].shape[-1]
+        self._segs = []
+        for path in ([seg] + sorted(self.dir.glob("segmenter_*.onnx"))) if seg.exists() else []:
+            sess = _session(path, threads)
+            width = sess.get_inputs()[0].shape[-1]
             if isinstance(width, int) and width != F.SEG_FEATURES:
-                raise RuntimeError(f"{seg} was trained with {width} features per point, this code computes "
+                raise RuntimeError(f"{path} was trained with {width} features per point, this code computes "
                                    f"{F.SEG_FEATURES}: retrain (`buildingsketch train --part segmenter`)")
+            self._segs.append(sess)
+        self._seg = self._segs[0] if self._segs else None
         self.names = list(registry.names)
         self._build_prototypes()
         self._warm_up()
@@ -233,10 +238,10 @@ class Recognizer:
         for m in self._members:
             for T in (F.seq_len(1, self.seq), F.seq_len(5, self.seq)):
                 m.sess.run(None, {m.inp: np.zeros((1, T, F.CLS_FEATURES), np.float32)})
-        if self._seg is not None:
+        for sess in self._segs:
             for n in (100, 500):
-                self._seg.run(None, {"x": np.zeros((1, n, F.SEG_FEATURES), np.float32),
-                                     "mask": np.ones((1, n), np.float32)})
+                sess.run(None, {"x": np.zeros((1, n, F.SEG_FEATURES), np.float32),
+                                "mask": np.ones((1, n), np.float32)})
         self._warm_up_error = None
         try:  # a failure here must not break creation: the first predict would show it
             t = np.linspace(0.0, 0.4, 25)[:-1]
@@ -460,11 +465,15 @@ class Recognizer:
         return out
 
     def _seg_probs(self, q: np.ndarray) -> np.ndarray:
-        """Per-point class probabilities (N, 3) from the segmenter for one stroke."""
-        x = F.segment_features(q)[None]
-        logits = self._seg.run(None, {"x": x, "mask": np.ones((1, len(q)), np.float32)})[0][0]
-        e = np.exp(logits - logits.max(axis=1, keepdims=True))
-        return e / e.sum(axis=1, keepdims=True)
+        """Per-point class probabilities (N, 3) for one stroke: the mean over the segmenters."""
+        feed = {"x": F.segment_features(q)[None], "mask": np.ones((1, len(q)), np.float32)}
+        out = None
+        for sess in self._segs:
+            logits = sess.run(None, feed)[0][0]
+            e = np.exp(logits - logits.max(axis=1, keepdims=True))
+            e /= e.sum(axis=1, keepdims=True)
+            out = e if out is None else out + e
+        return out if len(self._segs) == 1 else out * (1.0 / len(self._segs))
 
     def model_hashes(self) -> dict[str, str]:
         if not hasattr(self, "_hashes"):

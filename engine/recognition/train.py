@@ -363,9 +363,10 @@ def _export(model, args, path: Path, input_names, dynamic_axes, output_names):
         raise RuntimeError(f"{path.name}: exporter wrote external data")
 
 
-def member_file(member: int) -> str:
-    """The ONNX file of classifier ensemble member `member` (0: the first, recognizer.onnx)."""
-    return "recognizer.onnx" if member == 0 else f"recognizer_{member}.onnx"
+def member_file(member: int, kind: str = "recognizer") -> str:
+    """The ONNX file of ensemble member `member` of the classifier ("recognizer") or the
+    segmenter (0: the first, recognizer.onnx / segmenter.onnx)."""
+    return f"{kind}.onnx" if member == 0 else f"{kind}_{member}.onnx"
 
 
 def export_models(emb, seg, out: Path, log=print, member: int = 0):
@@ -387,10 +388,10 @@ def export_models(emb, seg, out: Path, log=print, member: int = 0):
                 d = np.abs(s1.run(None, {"x": x})[0] - emb(torch.from_numpy(x)).numpy()).max()
                 worst["recognizer"] = max(worst["recognizer"], float(d))
         if seg is not None:
-            _export(seg, (torch.zeros(1, 100, F.SEG_FEATURES), torch.ones(1, 100)), out / "segmenter.onnx",
+            _export(seg, (torch.zeros(1, 100, F.SEG_FEATURES), torch.ones(1, 100)), out / member_file(member, "segmenter"),
                     ["x", "mask"], {"x": {0: "batch", 1: "points"}, "mask": {0: "batch", 1: "points"},
                                     "logits": {0: "batch", 1: "points"}}, ["logits"])
-            s2 = ort.InferenceSession(str(out / "segmenter.onnx"), providers=["CPUExecutionProvider"])
+            s2 = ort.InferenceSession(str(out / member_file(member, "segmenter")), providers=["CPUExecutionProvider"])
             worst["segmenter"] = 0.0
             for N in (1, 3, 100, 500):
                 x = rng.normal(size=(1, N, F.SEG_FEATURES)).astype(np.float32)
@@ -719,8 +720,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     part = getattr(args, "part", "all")
     member = int(getattr(args, "member", 0) or 0)
-    if member < 0 or (member > 0 and part != "classifier"):
-        print("buildingsketch train: --member K (K >= 1) goes with --part classifier", file=sys.stderr)
+    if member < 0 or (member > 0 and part not in ("classifier", "segmenter")):
+        print("buildingsketch train: --member K (K >= 1) goes with --part classifier or segmenter", file=sys.stderr)
         return 2
     import torch
 
@@ -751,7 +752,7 @@ def run(args) -> int:
     if len(reg) == 0:
         log("no registered block types")
         return 2
-    if member > 0 and not (out / "recognizer.json").exists():
+    if member > 0 and part == "classifier" and not (out / "recognizer.json").exists():
         log(f"--member {member}: {out} has no recognizer.json (train member 0 first)")
         return 2
     log(f"training ({part}) on {len(reg)} types: {', '.join(reg.names)}")
@@ -802,27 +803,28 @@ def run(args) -> int:
     n_test = 40 if q else 300
     metrics = evaluate(out, reg, args.seed, n_test, 60 if q else 600, 60 if q else 400, progress, log)
     metrics.update({"seed": args.seed, "quick": bool(q)})
-    key = "classifier" if member == 0 else f"classifier_member_{member}"
-    for k in prev:  # the other ensemble members' training records stay
-        if k.startswith("classifier_member_") and k != key:
+    # training records: one per network (ensemble members under "<kind>_member_K"); the ones not
+    # trained in this run are kept from the previous metrics.json
+    for k in prev:
+        if k.startswith(("classifier", "segmenter")):
             metrics[k] = prev[k]
-    if member > 0:
-        metrics["classifier"] = prev.get("classifier", {})
-    metrics[key] = (prev.get(key, {}) if emb is None else {
-        "samples": len(X), "classes_trained": len(cls_names), "aux_families": n_aux, "epochs": len(hist_c),
-        "history": hist_c, "params": int(sum(p.numel() for p in emb.parameters())),
-        "train_seconds": round(time.time() - t_start, 1)})
-    metrics["segmenter"] = (prev.get("segmenter", {}) if seg is None else {
-        "samples": len(SX), "history": hist_s, "epochs": len(hist_s),
-        "params": int(sum(p.numel() for p in seg.parameters())),
-        "train_seconds": round(time.time() - t_start, 1)})
+    if emb is not None:
+        metrics["classifier" if member == 0 else f"classifier_member_{member}"] = {
+            "samples": len(X), "classes_trained": len(cls_names), "aux_families": n_aux, "epochs": len(hist_c),
+            "history": hist_c, "params": int(sum(p.numel() for p in emb.parameters())),
+            "train_seconds": round(time.time() - t_start, 1)}
+    if seg is not None:
+        metrics["segmenter" if member == 0 else f"segmenter_member_{member}"] = {
+            "samples": len(SX), "history": hist_s, "epochs": len(hist_s),
+            "params": int(sum(p.numel() for p in seg.parameters())),
+            "train_seconds": round(time.time() - t_start, 1)}
     if "arbiter" in prev:
         metrics["arbiter"] = prev["arbiter"]
     metrics["onnx_vs_torch_max_abs_diff"] = {**prev.get("onnx_vs_torch_max_abs_diff", {}), **diffs}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     sums = []
     for name in ["recognizer.onnx", "recognizer.json", "segmenter.onnx"] + sorted(
-            p.name for p in out.glob("recognizer_*.onnx")):
+            p.name for p in out.glob("recognizer_*.onnx")) + sorted(p.name for p in out.glob("segmenter_*.onnx")):
         if (out / name).exists():
             sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
     (out / "SHA256SUMS").write_text("\n".join(sums) + "\n")
