@@ -417,6 +417,13 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _first_run_notice() -> None:
+    """Say why the first recognition on a machine is slow: numba compiles the recognizer's
+    kernels once (then they load from its cache in a fraction of a second)."""
+    print("buildingsketch: first run here: compiling the recognizer's kernels (about half a minute, once)",
+          file=sys.stderr, flush=True)
+
+
 def main(argv=None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
@@ -428,6 +435,10 @@ def main(argv=None) -> int:
     if not getattr(args, "fn", None):
         ap.print_help()
         return 0
+    if args.fn in (cmd_replay, cmd_demo, cmd_sketch, cmd_export, cmd_facade, cmd_app, cmd_bench):
+        from buildingsketch.engine.recognition import runtime
+
+        runtime.before_compile = _first_run_notice  # the commands that may recognize
     try:
         return args.fn(args)
     except _user_errors() as e:

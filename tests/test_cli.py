@@ -54,3 +54,21 @@ def test_help_and_version():
     r = bs("--help")
     for cmd in ("demo", "replay", "sketch", "plugins", "bench", "desktop", "vr", "train"):
         assert cmd in r.stdout
+
+
+def test_first_run_notice_says_why_it_is_slow(monkeypatch, capsys):
+    from buildingsketch.engine import cli
+    from buildingsketch.engine.recognition import Recognizer, runtime
+    from buildingsketch.engine.recognition.data import builtin_registry
+
+    assert runtime.kernels_cached() in (True, False, None)
+    calls = []
+    monkeypatch.setattr(runtime, "before_compile", lambda: calls.append(1))
+    monkeypatch.setattr(runtime, "kernels_cached", lambda: False)
+    Recognizer(builtin_registry())
+    assert calls == [1]  # the first Recognizer on a machine says it is compiling
+    monkeypatch.setattr(runtime, "kernels_cached", lambda: True)
+    Recognizer(builtin_registry())
+    assert calls == [1]
+    cli._first_run_notice()
+    assert "compiling the recognizer's kernels" in capsys.readouterr().err

@@ -227,6 +227,8 @@ class Recognizer:
             self._segs.append(sess)
         self._seg = self._segs[0] if self._segs else None
         self.names = list(registry.names)
+        if before_compile is not None and kernels_cached() is False:
+            before_compile()
         self._build_prototypes()
         self._warm_up()
 
@@ -589,6 +591,25 @@ def _reason(label, scores: dict, p_none: float, st, geo, threshold: float, extra
         else:
             hint = f"not sure between {a} and {b}: draw it larger and with clearer corners / curves"
     return f"unrecognized ({closest}): {hint}"
+
+
+# called (no arguments) when a Recognizer is about to compile the kernels, i.e. on the first
+# run on a machine; the command line sets it to say so (a library stays silent)
+before_compile = None
+
+
+def kernels_cached() -> bool | None:
+    """Whether numba's on-disk cache already holds the recognizer's compiled kernels (the first
+    Recognizer on a machine compiles them: about half a minute); None when it cannot tell."""
+    try:
+        import os
+
+        from buildingsketch.engine.recognition.features import _cls_points
+        from buildingsketch.engine.recognition.geometry import _outline_kernel
+
+        return all(os.path.exists(k._cache._cache_file._index_path) for k in (_cls_points, _outline_kernel))
+    except Exception:  # numba's cache layout is not a public API
+        return None
 
 
 _CACHE: dict[tuple, Recognizer] = {}
