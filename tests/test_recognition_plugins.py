@@ -69,7 +69,7 @@ def test_broken_template_is_isolated():
 def test_prototypes_cached_and_deterministic(plugin_registry):
     a = Recognizer(plugin_registry)
     b = Recognizer(plugin_registry)
-    assert np.array_equal(a._W, b._W)
+    assert all(np.array_equal(x.W, y.W) for x, y in zip(a._members, b._members, strict=True))
 
 
 def test_example_arch_plugin(monkeypatch):

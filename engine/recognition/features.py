@@ -644,11 +644,8 @@ def outline_index(mean_height, width, height) -> int:
     highest: a short downward stroke from the high side of a tilted outline sits higher on
     average than the outline itself; and not the widest: a long tilted downward stroke can be
     wider than a small outline."""
-    mean_height = np.asarray(mean_height, np.float64)
-    flat = np.asarray(width, np.float64) >= np.asarray(height, np.float64)
-    if not flat.any():
-        return int(np.argmax(mean_height))
-    return int(np.argmax(np.where(flat, mean_height, -np.inf)))
+    return int(_outline_k(np.asarray(mean_height, np.float64), np.asarray(width, np.float64),
+                          np.asarray(height, np.float64)))
 
 
 def classifier_features(strokes: list[np.ndarray], seq=None, keep: dict | None = None) -> np.ndarray | None:
@@ -684,7 +681,7 @@ def seg_subsample(n: int) -> np.ndarray:
 
 
 SEG_CLOSED_GAP = 0.25  # end-to-start gap / path length up to which an outline is a closed loop
-SEG_OVER_FOLLOW = 0.05  # an overshoot stays within 5% of the path length of the loop's start
+OVER_FOLLOW = 0.05  # an overshoot stays within 5% of the path length of the stroke's start (also geometry.py's)
 
 
 def seg_loop_end(p: np.ndarray, s: np.ndarray) -> int:
@@ -704,7 +701,7 @@ def seg_loop_end(p: np.ndarray, s: np.ndarray) -> int:
         # near its start half way, with no overshoot)
         head = p[: min(n, int(np.searchsorted(s, s[-1] - s[j])) + 9)]
         gap2 = ((p[j:, None, :] - head[None]) ** 2).sum(axis=2)
-        if float(gap2.min(axis=1).max()) <= (SEG_OVER_FOLLOW * L) ** 2:
+        if float(gap2.min(axis=1).max()) <= (OVER_FOLLOW * L) ** 2:
             end = j
     if d0[end] > SEG_CLOSED_GAP * float(s[end]):
         return -1

@@ -36,7 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from buildingsketch.engine.recognition.features import _interp_into, declutter_stroke, outline_index
+from buildingsketch.engine.recognition.features import OVER_FOLLOW, _interp_into, declutter_stroke, outline_index
 from buildingsketch.engine.recognition.features import _psum as _psum_rows
 
 GEO_NAMES = (
@@ -46,7 +46,6 @@ GEO_NAMES = (
 )
 GEO_FEATURES = len(GEO_NAMES)
 RING = 128
-OVER_FOLLOW = 0.05  # an overshoot stays within 5% of the path length of the stroke's start
 _DP_TOLS = np.geomspace(0.01, 0.25, 8)  # x the outline's diameter
 _DP_POS = np.linspace(0.0, 1.0, len(_DP_TOLS))  # position of a tolerance on that log scale
 _DP_K = np.array([3, 4, 5, 6, 8])  # the k of the k-corner fits (features dp3 ... dp8)
@@ -199,22 +198,26 @@ def _dd_add(ahi, alo, bhi, blo):
     return zhi, e + (H - zhi)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _prod_err(a, b, p):
+    """The rounding error of the product p = a * b, by Dekker's split of a and b (as GEOS's DD
+    multiply and divide compute it)."""
+    c = _SPLIT * a
+    ha = c - (c - a)
+    ta = a - ha
+    c = _SPLIT * b
+    hb = c - (c - b)
+    tb = b - hb
+    return (((ha * hb - p) + ha * tb) + ta * hb) + ta * tb
+
+
 @njit(cache=True, nogil=True)
 def _dd_mul(ahi, alo, bhi, blo):
     """GEOS DD::selfMultiply: double-double a * b."""
-    C = _SPLIT * ahi
-    hx = C - ahi
-    c = _SPLIT * bhi
-    hx = C - hx
-    tx = ahi - hx
-    hy = c - bhi
     C = ahi * bhi
-    hy = c - hy
-    ty = bhi - hy
-    c = ((((hx * hy - C) + hx * ty) + tx * hy) + tx * ty) + (ahi * blo + alo * bhi)
+    c = _prod_err(ahi, bhi, C) + (ahi * blo + alo * bhi)
     zhi = C + c
-    hx = C - zhi
-    return zhi, c + hx
+    return zhi, c + (C - zhi)
 
 
 @njit(cache=True, nogil=True)
@@ -384,16 +387,8 @@ def _dd_div(a, b):
     hi, lo = a
     yhi, ylo = b
     C = hi / yhi
-    c = _SPLIT * C
-    hc = c - C
-    u = _SPLIT * yhi
-    hc = c - hc
-    tc = C - hc
-    hy = u - yhi
     U = C * yhi
-    hy = u - hy
-    ty = yhi - hy
-    u = (((hc * hy - U) + hc * ty) + tc * hy) + tc * ty
+    u = _prod_err(C, yhi, U)
     c = ((((hi - U) - u) + lo) - C * ylo) / yhi
     u = C + c
     return u + ((C - u) + c)

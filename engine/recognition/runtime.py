@@ -9,9 +9,11 @@ Models (in `buildingsketch/assets/models/`, made by `buildingsketch train`):
     "members": the heads of the other networks of the classifier ensemble, recognizer_K.onnx
     (`buildingsketch train --part classifier --member K`), same input and output. The
     probabilities are the mean of the members' softmaxes.
-  * segmenter.onnx: a PointNet, inputs `x` float32 (B, N, 26) and `mask` float32 (B, N), output
-    `logits` float32 (B, N, 3); N dynamic (up to 500 points; more are subsampled). Post-processing:
-    each run between corners takes its majority label, then tiny runs are merged (§4.2).
+  * segmenter.onnx: a PointNet, inputs `x` float32 (B, N, 27) and `mask` float32 (B, N), output
+    `logits` float32 (B, N, 3); N dynamic (up to 500 points; more are subsampled); beside it
+    any segmenter_K.onnx (`buildingsketch train --part segmenter --member K`), averaged alike.
+    Post-processing: each run between corners takes its majority label, then tiny runs are
+    merged (§4.2).
 
 How plug-in types join without retraining (docs/recognition.md): every registered type gets a
 prototype, a unit vector in embedding space. A type the head was trained on uses its trained
@@ -210,8 +212,6 @@ class Recognizer:
             self._members.append(_Member(str(h["onnx"]), sess, sess.get_inputs()[0].name, float(h["scale"]),
                                          int(h.get("dim", self._meta["dim"])),
                                          {n: np.asarray(w, dtype=np.float32) for n, w in zip(h["classes"], h["weights"])}))
-        self._sess, self._in, self.scale = self._members[0].sess, self._members[0].inp, self._members[0].scale
-        self._trained = self._members[0].trained
         arb = self._meta.get("arbiter")
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
         # the segmenter, and the other members of its ensemble (segmenter_K.onnx, `buildingsketch
@@ -225,7 +225,6 @@ class Recognizer:
                 raise RuntimeError(f"{path} was trained with {width} features per point, this code computes "
                                    f"{F.SEG_FEATURES}: retrain (`buildingsketch train --part segmenter`)")
             self._segs.append(sess)
-        self._seg = self._segs[0] if self._segs else None
         self.names = list(registry.names)
         if before_compile is not None and kernels_cached() is False:
             before_compile()
@@ -271,13 +270,17 @@ class Recognizer:
             out[idx] = m.sess.run(None, {m.inp: x})[0]
         return out
 
+    def _mean_probabilities(self, emb_of) -> np.ndarray:
+        """The mean over the ensemble's members of probabilities(emb_of(k), k)."""
+        P = self.probabilities(emb_of(0), 0)
+        for k in range(1, len(self._members)):
+            P += self.probabilities(emb_of(k), k)
+        return P * (1.0 / len(self._members))
+
     def scores(self, feats: list[np.ndarray]) -> np.ndarray:
         """(K, n_types + 1) probabilities over the registered types plus the background class:
         the mean over the ensemble's members."""
-        P = self.probabilities(self.embed(feats, 0), 0)
-        for k in range(1, len(self._members)):
-            P += self.probabilities(self.embed(feats, k), k)
-        return P * (1.0 / len(self._members))
+        return self._mean_probabilities(lambda k: self.embed(feats, k))
 
     def _prototype(self, t, member: int = 0) -> np.ndarray | None:
         from buildingsketch.engine.recognition import augment
@@ -328,8 +331,6 @@ class Recognizer:
             m.W, m.valid = W, valid
             m.WT = np.ascontiguousarray((m.scale * W).T)  # scaled, for one matmul
             m.mask = np.where(valid, 0.0, -np.inf).astype(np.float32)[None]
-        m0 = self._members[0]
-        self._W, self._valid, self._WT, self._mask = m0.W, m0.valid, m0.WT, m0.mask
         # the mass types the arbiter knows, by their index among the registered types
         self._mass_idx = None
         if self.arbiter is not None and all(n in self.names for n in self.arbiter.classes):
@@ -362,14 +363,9 @@ class Recognizer:
         f = F.classifier_features(st, self.seq, keep)
         if f is None or not self.names:
             return self._empty(st)
-        x = f[None]
-        m = self._members[0]
-        p = self.probabilities(m.sess.run(None, {m.inp: x})[0], 0)[0]
-        for k in range(1, len(self._members)):
-            m = self._members[k]
-            p += self.probabilities(m.sess.run(None, {m.inp: x})[0], k)[0]
-        if len(self._members) > 1:
-            p *= 1.0 / len(self._members)
+        x = f[None]  # one drawing: each session run directly (embed's batching costs ~10 us a member)
+        ms = self._members
+        p = self._mean_probabilities(lambda k: ms[k].sess.run(None, {ms[k].inp: x})[0])[0]
         return self._decide(p, st, keep)
 
     def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
@@ -448,7 +444,7 @@ class Recognizer:
         q = p[ok]
         if len(q) < 3 or np.ptp(q, axis=0).max() < 1e-6:
             return out
-        if self._seg is None:
+        if not self._segs:
             out[ok] = straw.segment(q)
             return out
         idx = F.seg_subsample(len(q))
@@ -475,7 +471,7 @@ class Recognizer:
             e = np.exp(logits - logits.max(axis=1, keepdims=True))
             e /= e.sum(axis=1, keepdims=True)
             out = e if out is None else out + e
-        return out if len(self._segs) == 1 else out * (1.0 / len(self._segs))
+        return out * (1.0 / len(self._segs))
 
     def model_hashes(self) -> dict[str, str]:
         if not hasattr(self, "_hashes"):

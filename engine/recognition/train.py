@@ -22,7 +22,8 @@
    fitted (scipy L-BFGS) on fresh samples against the exported LSTM.
    `--member K` (K >= 1) trains another member of the classifier ensemble (its own seed:
    `--seed`), written as recognizer_K.onnx with its head in recognizer.json's "members"; the
-   run-time probabilities are the mean over all members (runtime.Recognizer.scores).
+   run-time probabilities are the mean over all members (runtime.Recognizer.scores). With
+   `--part segmenter` it writes segmenter_K.onnx, averaged alike.
 5. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
    confidence threshold on held-out samples plus negatives, evaluate on a separate held-out test
    set (its own seeds, harder noise) and write metrics.json, confusion.png and SHA256SUMS.
@@ -712,8 +713,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mass-boost", type=float, default=1.0,
                         help="samples of the built-in mass types, as a multiple of --per-class")
     parser.add_argument("--member", type=int, default=0,
-                        help="with --part classifier: which member of the classifier ensemble to train "
-                             "(0: recognizer.onnx; K >= 1: recognizer_K.onnx, give it its own --seed)")
+                        help="with --part classifier or segmenter: which member of that ensemble to train "
+                             "(0: recognizer.onnx / segmenter.onnx; K >= 1: recognizer_K.onnx / segmenter_K.onnx; "
+                             "give it its own --seed)")
     parser.add_argument("--no-progress", action="store_true")
 
 
@@ -784,9 +786,8 @@ def run(args) -> int:
                 "scale": SCALE, "dim": DIM, "seed": args.seed}
         old = json.loads((out / "recognizer.json").read_text()) if (out / "recognizer.json").exists() else {}
         if member == 0:
-            meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "dim": DIM, "scale": SCALE, "margin": MARGIN,
-                    "hidden": HIDDEN, "classes": head["classes"], "weights": head["weights"],
-                    "threshold": 0.5, "seed": args.seed, "trained_on": reg.versions()}
+            meta = {"format": 1, "features": F.CLS_FEATURES, "seq": list(SEQ), "margin": MARGIN, "hidden": HIDDEN,
+                    **head, "threshold": 0.5, "trained_on": reg.versions()}
             if old.get("members") and old.get("features") == F.CLS_FEATURES and old.get("seq") == list(SEQ):
                 meta["members"] = old["members"]  # the other members stay valid: each has its own head
         else:
