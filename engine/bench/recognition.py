@@ -209,7 +209,7 @@ def run(quick: bool = False) -> list[dict]:
     rows.append(_row("segment() latency p99 (100-600 pts)", np.percentile(slat, 99), "ms", "<= 5"))
     from buildingsketch.engine.recognition.runtime import model_dir
 
-    rows.append(_row("model files (recognizer.onnx + recognizer.json + segmenter.onnx)",
+    rows.append(_row("model files (recognizer*.onnx + recognizer.json + segmenter.onnx + outline.onnx)",
                      sum(p.stat().st_size for p in model_dir().iterdir() if p.suffix in (".onnx", ".json")
                          and p.name != "metrics.json") / 1e6, "MB", "<= 1"))
     return rows

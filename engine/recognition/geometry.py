@@ -581,9 +581,11 @@ def _centred_outline(P):
 
 
 @njit(cache=True, nogil=True)
-def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
+def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k, ring_out):
     """outline_features from the centred outline c (3, RING + 1) of path length L and its
-    principal axes (w3, V3: eigh of c c'): GEO_FEATURES float64."""
+    principal axes (w3, V3: eigh of c c'): GEO_FEATURES float64. Fills ring_out (3, RING): the
+    closed in-plane ring the fits use (rows x, y) and 1 where a point lies on the straight
+    bridge that closes the gap (row 2; the outline model's input, outline_model.py)."""
     R1 = RING + 1
     f = np.zeros(GEO_FEATURES)
     sv0, sv1, sv2 = np.sqrt(max(w3[2], 0.0)), np.sqrt(max(w3[1], 0.0)), np.sqrt(max(w3[0], 0.0))
@@ -630,6 +632,13 @@ def _outline_kernel(c, w3, V3, L, n_strokes, coarse_t, dp_tols, dp_pos, dp_k):
     ring = np.empty((2, RING))
     for i in range(RING):
         ring[0, i], ring[1, i] = rr[0, i], rr[1, i]
+    drawn = 0.0  # path length of the drawn part of the loop; the rest is the closing bridge
+    for i in range(end):
+        drawn += np.sqrt((u[i + 1] - u[i]) ** 2 + (v[i + 1] - v[i]) ** 2)
+    total = drawn + d0[end]
+    for i in range(RING):
+        ring_out[0, i], ring_out[1, i] = ring[0, i], ring[1, i]
+        ring_out[2, i] = 1.0 if i * total > drawn * RING + 1e-12 * total else 0.0
     x, y = ring[0], ring[1]
     diam = np.sqrt(sv0 ** 2 + sv1 ** 2) / np.sqrt(R1) * 2.5 + 1e-12
     # the drawing's size in metres: jitter, tremor and hooks weigh more on a small drawing
@@ -755,10 +764,12 @@ def top_stroke(strokes: list[np.ndarray]) -> np.ndarray | None:
                               [e[1] for e in ext])]
 
 
-def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -> np.ndarray | None:
+def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None,
+                     ring: np.ndarray | None = None) -> np.ndarray | None:
     """GEO_FEATURES floats describing the top stroke as an outline (see the module docstring);
     None when there is no stroke of 3+ points with length. `top`: that stroke already
-    decluttered and resampled (features.classifier_features(..., keep) gives it), to save time."""
+    decluttered and resampled (features.classifier_features(..., keep) gives it), to save time.
+    `ring`: a float64 (3, RING) array to receive the closed ring the fits use (_outline_kernel)."""
     if top is None or len(top) < 3:
         top = top_stroke(strokes)
         if top is None:
@@ -772,13 +783,16 @@ def outline_features(strokes: list[np.ndarray], top: np.ndarray | None = None) -
     # axes decide the ring's last bits, and GEOS-exact steps below (hull, Douglas-Peucker) can
     # turn a last bit into a different discrete outcome
     w3, V3 = _eigh(c @ c.T)
-    f = _outline_kernel(c, w3, V3, L, len(strokes), _COARSE_T, _DP_TOLS, _DP_POS, _DP_K)
+    if ring is None:
+        ring = np.empty((3, RING))
+    f = _outline_kernel(c, w3, V3, L, len(strokes), _COARSE_T, _DP_TOLS, _DP_POS, _DP_K, ring)
     return f.astype(np.float32)
 
 
 class MassArbiter:
     """Second opinion among the mass types: a small MLP (tanh hidden layer) over
-    x = [(geo - mean) / std, log(p_lstm(mass_i) / p_lstm(masses))], softmax over `classes` after
+    x = [(geo - mean) / std, log(p_lstm(mass_i) / p_lstm(masses)), log p_outline(mass_i) (where
+    fitted with the outline model)], softmax over `classes` after
     adding `log_prior` (a fixed bonus for the simpler types, not fitted: train.ARBITER_PRIOR)."""
 
     def __init__(self, meta: dict):
@@ -791,11 +805,16 @@ class MassArbiter:
         self.b2 = np.asarray(meta["b2"], np.float64)
         # "when in doubt, the simpler type" (the stroke language): a log-odds bonus per class
         self.log_prior = np.asarray(meta.get("log_prior", [0.0] * len(self.classes)), np.float64)
+        # fitted with the outline model's opinion (outline_model.py) as inputs too
+        self.uses_outline = any(str(n).startswith("outline_log_") for n in meta.get("inputs", ()))
 
     @staticmethod
-    def inputs(geo: np.ndarray, p_mass: np.ndarray) -> np.ndarray:
+    def inputs(geo: np.ndarray, p_mass: np.ndarray, outline_log: np.ndarray | None = None) -> np.ndarray:
         pm = np.maximum(np.asarray(p_mass, np.float64), 1e-6)
-        return np.concatenate([np.asarray(geo, np.float64), np.log(pm / pm.sum())])
+        parts = [np.asarray(geo, np.float64), np.log(pm / pm.sum())]
+        if outline_log is not None:
+            parts.append(np.asarray(outline_log, np.float64))
+        return np.concatenate(parts)
 
     def probs(self, x: np.ndarray) -> np.ndarray:
         h = np.tanh(((x - self.mean) / self.std) @ self.W1 + self.b1)

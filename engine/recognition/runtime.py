@@ -14,6 +14,9 @@ Models (in `buildingsketch/assets/models/`, made by `buildingsketch train`):
     any segmenter_K.onnx (`buildingsketch train --part segmenter --member K`), averaged alike.
     Post-processing: each run between corners takes its majority label, then tiny runs are
     merged (§4.2).
+  * outline.onnx: the outline model (outline_model.py), input `x` float32 (B, 6, 128), output
+    `logits` (B, 3) for cuboid / cylinder / freeform: a third input of the mass arbiter, loaded
+    where recognizer.json's arbiter was fitted with it (`buildingsketch train --part outline`).
 
 How plug-in types join without retraining (docs/recognition.md): every registered type gets a
 prototype, a unit vector in embedding space. A type the head was trained on uses its trained
@@ -36,6 +39,7 @@ from numba import njit
 
 from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition import geometry as G
+from buildingsketch.engine.recognition.outline_model import OUTLINE_FILE, OutlineModel, ring_channels
 from buildingsketch.engine.recognition import straw
 
 NONE_CLASS = "__none__"
@@ -214,6 +218,13 @@ class Recognizer:
                                          {n: np.asarray(w, dtype=np.float32) for n, w in zip(h["classes"], h["weights"])}))
         arb = self._meta.get("arbiter")
         self.arbiter = G.MassArbiter(arb) if arb and int(arb.get("features", -1)) == G.GEO_FEATURES else None
+        # the outline model, the arbiter's third opinion (outline_model.py), where it was fitted with one
+        self.outline = None
+        if self.arbiter is not None and self.arbiter.uses_outline:
+            path = self.dir / OUTLINE_FILE
+            if not path.exists():
+                raise FileNotFoundError(f"outline model {OUTLINE_FILE} missing in {self.dir} (its arbiter uses it)")
+            self.outline = OutlineModel(_session(path, threads))
         # the segmenter, and the other members of its ensemble (segmenter_K.onnx, `buildingsketch
         # train --part segmenter --member K`): per-point probabilities are their mean
         seg = self.dir / "segmenter.onnx"
@@ -378,10 +389,12 @@ class Recognizer:
         tot = float(pm.sum())
         if tot < 0.02:  # not a mass: save the fits (they are a third of the run time)
             return p, None
-        geo = G.outline_features(st, top)
+        ring = np.empty((3, G.RING)) if self.outline is not None else None
+        geo = G.outline_features(st, top, ring)
         if geo is None:
             return p, None
-        q = self.arbiter.probs(self.arbiter.inputs(geo, pm))
+        lo = self.outline.log_probs(ring_channels(ring)) if self.outline is not None else None
+        q = self.arbiter.probs(self.arbiter.inputs(geo, pm, lo))
         p = p.copy()
         p[self._mass_idx] = tot * q
         return p, geo

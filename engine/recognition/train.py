@@ -1,7 +1,7 @@
 """Training for the recognizer and the segmenter (`buildingsketch train`; needs torch).
 
     buildingsketch train [--out DIR] [--seed 0] [--quick] [--minutes 10] [--human 0.5]
-                         [--part all|classifier|segmenter|arbiter|eval] [--member K]
+                         [--part all|classifier|segmenter|outline|arbiter|eval] [--member K]
 
 1. Data, all from the registry: every registered type's template, augmented (augment.py, train
    level), and for the built-ins a share (`--human`) drawn by the human drawing model instead
@@ -18,13 +18,16 @@
    the drawing order, global max feature 96, per-point head 144-48-3) on labelled top outlines
    (freeform 70%, cuboid and cylinder 15% each), zero-padded to 500 points with a mask
    (BuildingSketch §4.2).
-4. The mass arbiter (geometry.py): a small MLP on outline fits + the LSTM's mass log-ratios,
-   fitted (scipy L-BFGS) on fresh samples against the exported LSTM.
+4. The outline model (outline_model.py): a cyclic 1-D CNN on the mass outlines' rings (turning
+   at 4 scales, radius, bridge flag), 8,000 human-model outlines per mass + 2,000 templates.
+5. The mass arbiter (geometry.py): a small MLP on outline fits + the LSTM's mass log-ratios +
+   the outline model's log-probabilities, fitted (scipy L-BFGS) on fresh samples against the
+   exported networks.
    `--member K` (K >= 1) trains another member of the classifier ensemble (its own seed:
    `--seed`), written as recognizer_K.onnx with its head in recognizer.json's "members"; the
    run-time probabilities are the mean over all members (runtime.Recognizer.scores). With
    `--part segmenter` it writes segmenter_K.onnx, averaged alike.
-5. Export both to ONNX (single file, dynamic length, checked against torch), calibrate the
+6. Export the networks to ONNX (single file, dynamic length, checked against torch), calibrate the
    confidence threshold on held-out samples plus negatives, evaluate on a separate held-out test
    set (its own seeds, harder noise) and write metrics.json, confusion.png and SHA256SUMS.
 Deterministic for a seed (single thread).
@@ -43,6 +46,7 @@ import numpy as np
 from buildingsketch.engine.recognition import augment as aug
 from buildingsketch.engine.recognition import features as F
 from buildingsketch.engine.recognition import human
+from buildingsketch.engine.recognition.outline_model import OUTLINE_FILE, OutlineModel, ring_channels
 from buildingsketch.engine.recognition.runtime import NONE_CLASS, model_dir
 
 DIM = 32
@@ -51,6 +55,7 @@ SEQ = (52, 10, 102)  # classifier sequence layout, stored in recognizer.json
 SCALE = 16.0
 MARGIN = 0.15
 SEG_C = 48
+OUTLINE_C = 32
 
 
 # ----------------------------------------------------------------------------- data
@@ -219,6 +224,126 @@ def _torch_models():
             return self.head2(self.a(self.head1(torch.cat([loc, g], dim=-1))))
 
     return Embedder, PointNetSeg
+
+
+def _outline_net():
+    """The outline model (outline_model.py): four circular 1-D convolutions (kernel 5, dilation
+    1, 2, 4, 8: receptive field 61 of the ring's 128 points) with residuals, mean and max pooled
+    around the loop, a linear layer to the three mass types. Circular padding is written out
+    (slices and a concat) so that the ONNX graph is plain."""
+    import torch
+    from torch import nn
+
+    from buildingsketch.engine.recognition.outline_model import OUTLINE_CHANNELS
+
+    class OutlineNet(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.a = nn.LeakyReLU(0.1)
+            self.inp = nn.Conv1d(OUTLINE_CHANNELS, OUTLINE_C, 1)
+            self.dil = (1, 2, 4, 8)
+            self.convs = nn.ModuleList([nn.Conv1d(OUTLINE_C, OUTLINE_C, 5, dilation=d) for d in self.dil])
+            self.head = nn.Linear(2 * OUTLINE_C, 3)
+
+        def forward(self, x):
+            h = self.a(self.inp(x))
+            for d, conv in zip(self.dil, self.convs):
+                p = 2 * d
+                h = h + self.a(conv(torch.cat([h[..., -p:], h, h[..., :p]], dim=-1)))
+            return self.head(torch.cat([h.mean(dim=-1), h.amax(dim=-1)], dim=1))
+
+    return OutlineNet
+
+
+def make_outline_data(reg, seed: int, n_human: int, n_template: int, progress=True):
+    """(X (N, OUTLINE_CHANNELS, RING) float32, y) for the outline model: the top outlines of
+    mass drawings by the human model (train level) and augmented templates, read exactly as at
+    run time (the decluttered top stroke, geometry's ring). Seeds of their own."""
+    from buildingsketch.engine.recognition import geometry as G
+    from buildingsketch.engine.recognition.outline_model import ring_channels
+    from buildingsketch.engine.recognition.runtime import MASS_TYPES
+
+    types = {t.name: t for t in reg}
+    X, y = [], []
+    total = len(MASS_TYPES) * (n_human + n_template)
+    jobs = [(ci, k) for ci in range(len(MASS_TYPES)) for k in range(n_human + n_template)]
+    rngs = {ci: np.random.default_rng([seed, 79, ci]) for ci in range(len(MASS_TYPES))}
+    ring = np.empty((3, G.RING))
+    for ci, k in _progress(jobs, total, "outline data", progress):
+        name, rng = MASS_TYPES[ci], rngs[ci]
+        if k < n_human:
+            s = human.draw(name, rng, "train")[0]
+        else:
+            t = types[name]
+            s = aug.augment(t.template(rng), rng, t.category, "train")
+        st = F.as_strokes(s)
+        keep: dict = {}
+        if F.classifier_features(st, SEQ, keep) is None or G.outline_features(st, keep.get("top"), ring) is None:
+            continue
+        X.append(ring_channels(ring))
+        y.append(ci)
+    return np.stack(X), np.asarray(y)
+
+
+def train_outline(X, Y, seed, epochs, deadline, progress=True, log=print):
+    import torch
+
+    torch.manual_seed(seed + 2)
+    model = _outline_net()()
+    opt = torch.optim.Adam(model.parameters(), lr=2e-3, weight_decay=1e-5)
+    rng = np.random.default_rng([seed, 73])
+    batch = 128
+    steps = epochs * ((len(X) + batch - 1) // batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=4e-3, total_steps=steps, pct_start=0.1)
+    Xt, Yt = torch.from_numpy(X), torch.as_tensor(Y)
+    history, step = [], 0
+    for ep in range(epochs):
+        model.train()
+        order = rng.permutation(len(X))
+        tot, correct = 0.0, 0
+        for k in _progress(range(0, len(X), batch), (len(X) + batch - 1) // batch, f"outline {ep + 1}/{epochs}", progress):
+            b = order[k:k + batch]
+            x = Xt[b]
+            # the same loop read the other way round (the channels are mirror-free: only the order flips)
+            flip = torch.from_numpy(rng.random(len(b)) < 0.5)
+            x = torch.where(flip[:, None, None], torch.flip(x, dims=[-1]), x)
+            z = model(x)
+            loss = torch.nn.functional.cross_entropy(z, Yt[b])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if step < steps - 1:
+                sched.step()
+            step += 1
+            tot += float(loss.detach()) * len(b)
+            correct += int((z.argmax(1) == Yt[b]).sum())
+        history.append({"epoch": ep + 1, "loss": tot / len(X), "train_acc": correct / len(X)})
+        log(f"outline epoch {ep + 1}: loss {tot / len(X):.4f} acc {correct / len(X):.4f}")
+        if time.time() > deadline:
+            log("outline: time budget reached")
+            break
+    model.eval()
+    return model, history
+
+
+def export_outline(model, out: Path, log=print) -> float:
+    import onnxruntime as ort
+    import torch
+
+    from buildingsketch.engine.recognition.outline_model import OUTLINE_CHANNELS, OUTLINE_FILE
+
+    from buildingsketch.engine.recognition import geometry as G
+
+    _export(model, (torch.zeros(1, OUTLINE_CHANNELS, G.RING),), out / OUTLINE_FILE, ["x"],
+            {"x": {0: "batch"}, "logits": {0: "batch"}}, ["logits"])
+    sess = ort.InferenceSession(str(out / OUTLINE_FILE), providers=["CPUExecutionProvider"])
+    x = np.random.default_rng(0).normal(size=(4, OUTLINE_CHANNELS, G.RING)).astype(np.float32)
+    with torch.no_grad():
+        d = float(np.abs(sess.run(None, {"x": x})[0] - model(torch.from_numpy(x)).numpy()).max())
+    log(f"outline onnx vs torch max abs diff: {d}")
+    if d > 1e-4:
+        raise RuntimeError(f"ONNX export of the outline model differs from torch: {d}")
+    return d
 
 
 def _batches_by_length(X, Y, batch, rng):
@@ -434,9 +559,13 @@ def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
         feats.append(F.classifier_features(F.as_strokes(s), rec.seq, keep))
         tops.append(keep.get("top"))
     P = rec.scores(feats)
-    X = np.stack([G.MassArbiter.inputs(G.outline_features(F.as_strokes(s), t), p[idx])
-                  for s, t, p in zip(S, tops, P)])
-    return X, np.asarray(y)
+    X = []
+    for s, t, p in zip(S, tops, P):
+        ring = np.empty((3, G.RING))
+        geo = G.outline_features(F.as_strokes(s), t, ring)
+        lo = rec.outline.log_probs(ring_channels(ring)) if rec.outline is not None else None
+        X.append(G.MassArbiter.inputs(geo, p[idx], lo))
+    return np.stack(X), np.asarray(y)
 
 
 # "When in doubt, the simpler type" (stroke-language.md): a lumpy small circle that the fits
@@ -446,7 +575,8 @@ def arbiter_data(rec, reg, seed: int, n_human: int, n_template: int):
 ARBITER_PRIOR = {"cuboid": 0.0, "cylinder": 1.0, "freeform": 0.0}
 
 
-def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, seed: int = 0) -> dict:
+def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, seed: int = 0,
+                outline: bool = False) -> dict:
     """A one-hidden-layer MLP (tanh) with a softmax, fitted by L-BFGS (scipy) on standardised
     inputs with L2 weight decay; deterministic for a seed (fixed initialisation)."""
     from scipy.optimize import minimize
@@ -493,7 +623,8 @@ def fit_arbiter(X, y, n_classes: int = 3, hidden: int = 24, l2: float = 1e-3, se
     acc = float((np.argmax(np.tanh(Z @ W1 + b1) @ W2 + b2, axis=1) == y).mean())
     rnd = lambda a: np.round(a, 6).tolist()  # noqa: E731
     return {"classes": list(MASS_TYPES), "features": G.GEO_FEATURES,
-            "inputs": list(G.GEO_NAMES) + [f"lstm_log_{c}" for c in MASS_TYPES],
+            "inputs": list(G.GEO_NAMES) + [f"lstm_log_{c}" for c in MASS_TYPES]
+            + ([f"outline_log_{c}" for c in MASS_TYPES] if outline else []),
             "mean": rnd(mean), "std": rnd(std), "W1": rnd(W1), "b1": rnd(b1), "W2": rnd(W2), "b2": rnd(b2),
             "log_prior": [ARBITER_PRIOR[c] for c in MASS_TYPES],
             "train_accuracy": acc, "samples": int(n)}
@@ -509,8 +640,10 @@ def train_arbiter(out: Path, reg, seed: int, n_human: int, n_template: int, log=
     meta_path.write_text(json.dumps(meta))
     runtime._PROTO_CACHE.clear()
     rec = runtime.Recognizer(reg, threads=1, models=out)
+    if (out / OUTLINE_FILE).exists():  # the outline model's opinion becomes three more inputs
+        rec.outline = OutlineModel(runtime._session(out / OUTLINE_FILE, 1))
     X, y = arbiter_data(rec, reg, seed + 300, n_human, n_template)
-    arb = fit_arbiter(X, y)
+    arb = fit_arbiter(X, y, outline=rec.outline is not None)
     meta["arbiter"] = arb
     meta_path.write_text(json.dumps(meta))
     log(f"mass arbiter: {arb['samples']} samples, train accuracy {arb['train_accuracy']:.4f}")
@@ -518,15 +651,22 @@ def train_arbiter(out: Path, reg, seed: int, n_human: int, n_template: int, log=
 
 
 # ----------------------------------------------------------------------------- evaluation
-def calibrate_threshold(conf_pos, correct, conf_neg, tol: float = 0.003):
+# Share of the calibration split's correctly classified positives the threshold must accept. It
+# was 99.5%; with the outline model the arbiter is sharper, the calibration split's 0.5% quantile
+# rose from 0.41 to 0.63, and that threshold rejected 0.2% more of the tuning seeds' (424242 /
+# 515151) shifted drawings for no more rejected negatives there: 99.8%, chosen on those seeds.
+ACCEPT_CORRECT = 0.998
+
+
+def calibrate_threshold(conf_pos, correct, conf_neg, tol: float = 0.003, accept: float = ACCEPT_CORRECT):
     """Threshold maximising (accepted-and-correct positives + rejected negatives) / 2, with at
-    least 99.5% of correctly classified positives accepted; among thresholds within `tol` of the
-    best score, the lowest."""
+    least `accept` of the correctly classified positives accepted; among thresholds within `tol`
+    of the best score, the lowest."""
     conf_pos = np.asarray(conf_pos)
     correct = np.asarray(correct, bool)
     conf_neg = np.asarray(conf_neg)
     cands = np.unique(np.concatenate([conf_pos, conf_neg, [0.0]]))
-    floor = np.quantile(conf_pos[correct], 0.005) if correct.any() else 0.0
+    floor = np.quantile(conf_pos[correct], 1.0 - accept) if correct.any() else 0.0
     cands = cands[cands <= floor]
     acc = np.array([(correct & (conf_pos >= t)).mean() for t in cands])
     rej = np.array([(conf_neg < t).mean() if len(conf_neg) else 1.0 for t in cands])
@@ -703,9 +843,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--epochs", type=int, default=14)
     parser.add_argument("--seg-samples", type=int, default=6000)
     parser.add_argument("--seg-epochs", type=int, default=20)
-    parser.add_argument("--part", choices=("all", "classifier", "segmenter", "arbiter", "eval"), default="all",
-                        help="train only one model (the other is kept from --out), only the mass arbiter, "
-                             "or only re-evaluate")
+    parser.add_argument("--part", choices=("all", "classifier", "segmenter", "outline", "arbiter", "eval"), default="all",
+                        help="train only one model (the others are kept from --out; the arbiter is refitted after "
+                             "the classifier or the outline model), only the mass arbiter, or only re-evaluate")
+    parser.add_argument("--outline-samples", type=int, default=8000,
+                        help="human-model outlines per mass type for the outline model (plus a quarter as many from templates)")
+    parser.add_argument("--outline-epochs", type=int, default=12)
     parser.add_argument("--arbiter-samples", type=int, default=1500,
                         help="human-model samples per mass type for the arbiter (plus half as many from templates)")
     parser.add_argument("--human", type=float, default=0.7,
@@ -743,6 +886,8 @@ def run(args) -> int:
     epochs = 2 if q else args.epochs
     seg_n = 200 if q else args.seg_samples
     seg_epochs = 2 if q else args.seg_epochs
+    out_n = 60 if q else getattr(args, "outline_samples", 8000)
+    out_epochs = 2 if q else getattr(args, "outline_epochs", 12)
     budget = args.minutes * 60
     log_lines = []
 
@@ -780,7 +925,14 @@ def run(args) -> int:
                                           time.time() + share * remaining, progress, log)
     if part in ("all", "segmenter"):
         seg, hist_s = train_segmenter(SX, SY, args.seed, seg_epochs, t_start + budget, progress, log)
-    diffs = export_models(emb, seg, out, log, member) if part not in ("eval", "arbiter") else {}
+    diffs = export_models(emb, seg, out, log, member) if part in ("all", "classifier", "segmenter") else {}
+    onet = None
+    if part in ("all", "outline"):
+        OX, OY = make_outline_data(reg, args.seed, out_n, out_n // 4, progress)
+        log(f"outline data: {len(OX)} outlines ({time.time() - t_start:.0f} s)")
+        onet, hist_o = train_outline(OX, OY, args.seed, out_epochs, time.time() + max(budget - (time.time() - t_start), 60),
+                                     progress, log)
+        diffs["outline"] = export_outline(onet, out, log)
     if emb is not None:
         head = {"classes": cls_names[:len(reg) + 1], "weights": np.round(W[:len(reg) + 1], 6).tolist(),
                 "scale": SCALE, "dim": DIM, "seed": args.seed}
@@ -797,7 +949,7 @@ def run(args) -> int:
             members[member - 1] = {"onnx": member_file(member), **head}
             meta["members"] = members
         (out / "recognizer.json").write_text(json.dumps(meta))
-    if part in ("all", "classifier", "arbiter"):
+    if part in ("all", "classifier", "outline", "arbiter"):
         na = 40 if q else args.arbiter_samples
         arb = train_arbiter(out, reg, args.seed, na, na // 2, log)
         prev["arbiter"] = {k: arb[k] for k in ("samples", "train_accuracy")}
@@ -819,12 +971,18 @@ def run(args) -> int:
             "samples": len(SX), "history": hist_s, "epochs": len(hist_s),
             "params": int(sum(p.numel() for p in seg.parameters())),
             "train_seconds": round(time.time() - t_start, 1)}
+    if onet is not None:
+        metrics["outline"] = {"samples": len(OX), "history": hist_o, "epochs": len(hist_o),
+                              "params": int(sum(p.numel() for p in onet.parameters())),
+                              "train_seconds": round(time.time() - t_start, 1)}
+    elif "outline" in prev:
+        metrics["outline"] = prev["outline"]
     if "arbiter" in prev:
         metrics["arbiter"] = prev["arbiter"]
     metrics["onnx_vs_torch_max_abs_diff"] = {**prev.get("onnx_vs_torch_max_abs_diff", {}), **diffs}
     (out / "metrics.json").write_text(json.dumps(metrics, indent=1))
     sums = []
-    for name in ["recognizer.onnx", "recognizer.json", "segmenter.onnx"] + sorted(
+    for name in ["recognizer.onnx", "recognizer.json", "segmenter.onnx", OUTLINE_FILE] + sorted(
             p.name for p in out.glob("recognizer_*.onnx")) + sorted(p.name for p in out.glob("segmenter_*.onnx")):
         if (out / name).exists():
             sums.append(f"{hashlib.sha256((out / name).read_bytes()).hexdigest()}  {name}")
