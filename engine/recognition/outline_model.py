@@ -16,6 +16,7 @@ mean, and whether the point lies on the bridge that closes the gap. The network 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 OUTLINE_SCALES = (1, 2, 4, 8)
 OUTLINE_CHANNELS = len(OUTLINE_SCALES) + 2
@@ -24,18 +25,46 @@ OUTLINE_FILE = "outline.onnx"
 
 def ring_channels(ring: np.ndarray) -> np.ndarray:
     """(OUTLINE_CHANNELS, n) float32 from geometry's ring (3, n): rows x, y, bridge flag."""
-    x, y = ring[0], ring[1]
-    if float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) < 0:  # clockwise: mirror
-        y = -y
+    ring = np.ascontiguousarray(ring, dtype=np.float64)
     out = np.empty((OUTLINE_CHANNELS, ring.shape[1]), np.float32)
-    for j, k in enumerate(OUTLINE_SCALES):
-        ax, ay = x - np.roll(x, k), y - np.roll(y, k)
-        bx, by = np.roll(x, -k) - x, np.roll(y, -k) - y
-        out[j] = np.arctan2(ax * by - ay * bx, ax * bx + ay * by) / np.pi
-    r = np.hypot(x - x.mean(), y - y.mean())
-    out[-2] = r / max(float(r.mean()), 1e-12) - 1.0
-    out[-1] = ring[2]
+    _channels_kernel(ring, np.asarray(OUTLINE_SCALES, np.int64), out)
     return out
+
+
+# A kernel because it runs on every mass drawing inside recognize(): as numpy rolls it cost
+# ~0.2 ms, about as much as the outline network itself.
+@njit(cache=True, nogil=True)
+def _channels_kernel(ring, scales, out):
+    n = ring.shape[1]
+    x = ring[0]
+    area = 0.0
+    for i in range(n):
+        j = (i + 1) % n
+        area += x[i] * ring[1, j] - x[j] * ring[1, i]
+    sy = -1.0 if area < 0 else 1.0  # clockwise: mirror, so that the turning's sign means the same
+    for c in range(scales.shape[0]):
+        k = scales[c]
+        for i in range(n):
+            p, q = (i - k) % n, (i + k) % n
+            ax, ay = x[i] - x[p], sy * (ring[1, i] - ring[1, p])
+            bx, by = x[q] - x[i], sy * (ring[1, q] - ring[1, i])
+            out[c, i] = np.arctan2(ax * by - ay * bx, ax * bx + ay * by) / np.pi
+    mx = 0.0
+    my = 0.0
+    for i in range(n):
+        mx += x[i]
+        my += ring[1, i]
+    mx /= n
+    my /= n
+    r = np.empty(n)
+    rm = 0.0
+    for i in range(n):
+        r[i] = np.hypot(x[i] - mx, ring[1, i] - my)
+        rm += r[i]
+    rm = max(rm / n, 1e-12)
+    for i in range(n):
+        out[c + 1, i] = r[i] / rm - 1.0
+        out[c + 2, i] = ring[2, i]
 
 
 class OutlineModel:
