@@ -226,7 +226,7 @@ def _torch_models():
     return Embedder, PointNetSeg
 
 
-def _outline_net():
+def _outline_net(width: int = None):
     """The outline model (outline_model.py): four circular 1-D convolutions (kernel 5, dilation
     1, 2, 4, 8: receptive field 61 of the ring's 128 points) with residuals, mean and max pooled
     around the loop, a linear layer to the three mass types. Circular padding is written out
@@ -236,14 +236,16 @@ def _outline_net():
 
     from buildingsketch.engine.recognition.outline_model import OUTLINE_CHANNELS
 
+    C = int(width or OUTLINE_C)
+
     class OutlineNet(nn.Module):
         def __init__(self):
             super().__init__()
             self.a = nn.LeakyReLU(0.1)
-            self.inp = nn.Conv1d(OUTLINE_CHANNELS, OUTLINE_C, 1)
+            self.inp = nn.Conv1d(OUTLINE_CHANNELS, C, 1)
             self.dil = (1, 2, 4, 8)
-            self.convs = nn.ModuleList([nn.Conv1d(OUTLINE_C, OUTLINE_C, 5, dilation=d) for d in self.dil])
-            self.head = nn.Linear(2 * OUTLINE_C, 3)
+            self.convs = nn.ModuleList([nn.Conv1d(C, C, 5, dilation=d) for d in self.dil])
+            self.head = nn.Linear(2 * C, 3)
 
         def forward(self, x):
             h = self.a(self.inp(x))
@@ -285,11 +287,11 @@ def make_outline_data(reg, seed: int, n_human: int, n_template: int, progress=Tr
     return np.stack(X), np.asarray(y)
 
 
-def train_outline(X, Y, seed, epochs, deadline, progress=True, log=print):
+def train_outline(X, Y, seed, epochs, deadline, progress=True, log=print, width: int = None):
     import torch
 
     torch.manual_seed(seed + 2)
-    model = _outline_net()()
+    model = _outline_net(width)()
     opt = torch.optim.Adam(model.parameters(), lr=2e-3, weight_decay=1e-5)
     rng = np.random.default_rng([seed, 73])
     batch = 128
@@ -849,6 +851,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--outline-samples", type=int, default=8000,
                         help="human-model outlines per mass type for the outline model (plus a quarter as many from templates)")
     parser.add_argument("--outline-epochs", type=int, default=12)
+    parser.add_argument("--outline-width", type=int, default=OUTLINE_C,
+                        help="channels of the outline model's convolutions (its cost grows with the square)")
     parser.add_argument("--arbiter-samples", type=int, default=1500,
                         help="human-model samples per mass type for the arbiter (plus half as many from templates)")
     parser.add_argument("--human", type=float, default=0.7,
@@ -931,7 +935,7 @@ def run(args) -> int:
         OX, OY = make_outline_data(reg, args.seed, out_n, out_n // 4, progress)
         log(f"outline data: {len(OX)} outlines ({time.time() - t_start:.0f} s)")
         onet, hist_o = train_outline(OX, OY, args.seed, out_epochs, time.time() + max(budget - (time.time() - t_start), 60),
-                                     progress, log)
+                                     progress, log, getattr(args, "outline_width", OUTLINE_C))
         diffs["outline"] = export_outline(onet, out, log)
     if emb is not None:
         head = {"classes": cls_names[:len(reg) + 1], "weights": np.round(W[:len(reg) + 1], 6).tolist(),
