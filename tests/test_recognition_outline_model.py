@@ -61,6 +61,36 @@ def test_ring_channels_ignore_rotation_scale_and_mirroring():
     assert abs(float(c0[0].sum()) - 2.0) < 1e-4
 
 
+def _channels_numpy(ring):
+    """The channels written with numpy rolls: what the kernel must equal."""
+    x, y = ring[0], ring[1]
+    if float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) < 0:
+        y = -y
+    out = np.empty((OUTLINE_CHANNELS, ring.shape[1]), np.float32)
+    for j, k in enumerate((1, 2, 4, 8)):
+        ax, ay = x - np.roll(x, k), y - np.roll(y, k)
+        bx, by = np.roll(x, -k) - x, np.roll(y, -k) - y
+        out[j] = np.arctan2(ax * by - ay * bx, ax * bx + ay * by) / np.pi
+    r = np.hypot(x - x.mean(), y - y.mean())
+    out[-2] = r / max(float(r.mean()), 1e-12) - 1.0
+    out[-1] = ring[2]
+    return out
+
+
+def test_ring_channels_kernel_equals_the_numpy_formula(reg):
+    rng = np.random.default_rng(5)
+    for name in MASS_TYPES:
+        for _ in range(4):
+            ring = _ring_of(human.draw(name, rng, "shifted")[0])
+            assert np.allclose(ring_channels(ring), _channels_numpy(ring), atol=1e-6)
+
+
+def test_ring_channels_of_a_degenerate_ring_are_finite():
+    for ring in (np.zeros((3, G.RING)), np.ones((3, G.RING))):
+        ch = ring_channels(ring)
+        assert ch.shape == (OUTLINE_CHANNELS, G.RING) and np.isfinite(ch).all()
+
+
 def test_bridge_flag_marks_the_closing_gap():
     sq = np.array([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], float)
     closed = _ring_of([_loop(sq)])
