@@ -81,7 +81,10 @@ def test_gable_and_hip_drawn_onto_freeform_masses_follow_their_outlines(tmp_path
     rng = np.random.default_rng(11)
     L = np.array([[0, 0], [0.2, 0], [0.2, 0.08], [0.08, 0.08], [0.08, 0.18], [0, 0.18]]) - [0.3, 0.09]
     t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
-    kidney = np.stack([0.12 * np.cos(t) + 0.2, 0.07 * np.sin(t) + 0.04 * np.cos(2 * t)], 1)
+    # a kidney, its hollow side 2 cm deep (with 0.04 instead of 0.05 the hollow is 1 cm and the
+    # outline a D: one flat side and a bulge, which the recognizer reads either way, cuboid or
+    # freeform, at ~0.5: docs/recognition.md, Known gaps)
+    kidney = np.stack([0.12 * np.cos(t) + 0.2, 0.07 * np.sin(t) + 0.05 * np.cos(2 * t)], 1)
 
     def lam(c, y, w, h, hip=False):
         o, d, up = np.array([c[0], y, c[1]]), np.array([1.0, 0, 0]), np.array([0, 1.0, 0])

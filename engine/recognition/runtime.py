@@ -342,6 +342,7 @@ class Recognizer:
             m.W, m.valid = W, valid
             m.WT = np.ascontiguousarray((m.scale * W).T)  # scaled, for one matmul
             m.mask = np.where(valid, 0.0, -np.inf).astype(np.float32)[None]
+        self._masks = np.concatenate([m.mask for m in self._members])
         # the mass types the arbiter knows, by their index among the registered types
         self._mass_idx = None
         if self.arbiter is not None and all(n in self.names for n in self.arbiter.classes):
@@ -374,10 +375,22 @@ class Recognizer:
         f = F.classifier_features(st, self.seq, keep)
         if f is None or not self.names:
             return self._empty(st)
-        x = f[None]  # one drawing: each session run directly (embed's batching costs ~10 us a member)
+        return self._decide(self._drawing_probabilities(f[None]), st, keep)
+
+    def _drawing_probabilities(self, x: np.ndarray) -> np.ndarray:
+        """_mean_probabilities for one drawing's features x (1, T, F), the same numbers in fewer
+        numpy calls (each session run directly: embed's batching costs ~10 us a member; the
+        members' softmaxes as the rows of one array)."""
         ms = self._members
-        p = self._mean_probabilities(lambda k: ms[k].sess.run(None, {ms[k].inp: x})[0])[0]
-        return self._decide(p, st, keep)
+        L = np.concatenate([m.sess.run(None, {m.inp: x})[0] @ m.WT for m in ms])
+        L += self._masks
+        L -= L.max(axis=1, keepdims=True)
+        np.exp(L, out=L)
+        L /= L.sum(axis=1, keepdims=True)
+        P = L[0].copy()
+        for k in range(1, len(ms)):  # summed in member order, as _mean_probabilities does
+            P += L[k]
+        return P * (1.0 / len(ms))
 
     def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
         """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the

@@ -657,7 +657,11 @@ def train_arbiter(out: Path, reg, seed: int, n_human: int, n_template: int, log=
 # was 99.5%; with the outline model the arbiter is sharper, the calibration split's 0.5% quantile
 # rose from 0.41 to 0.63, and that threshold rejected 0.2% more of the tuning seeds' (424242 /
 # 515151) shifted drawings for no more rejected negatives there: 99.8%, chosen on those seeds.
-ACCEPT_CORRECT = 0.998
+# With two ensemble members instead of three (issue 9's sixth round) the low tail of correct
+# confidences is longer: 99.8% gave 0.200, which rejected only 94.2 / 94.5% of the tuning seeds'
+# 600 negatives each; 99.7% gives 0.443 (shifted 99.40 / 99.43%, negatives 96.2 / 96.5% there,
+# against 99.50 / 99.43% at 0.200), chosen on those seeds.
+ACCEPT_CORRECT = 0.997
 
 
 def calibrate_threshold(conf_pos, correct, conf_neg, tol: float = 0.003, accept: float = ACCEPT_CORRECT):
