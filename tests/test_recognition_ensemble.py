@@ -49,6 +49,17 @@ def test_scores_are_the_members_mean(rec, reg):
     assert max(float(np.abs(e - each[0]).max()) for e in each[1:]) > 1e-3
 
 
+def test_one_drawing_probabilities_are_the_members_mean_bit_for_bit(rec, reg):
+    """predict's one-array softmax gives exactly _mean_probabilities' numbers (the benchmarks
+    and recordings of earlier rounds depend on the last bit, not on a tolerance)."""
+    ms = rec._members
+    for s in _samples(reg, 3):
+        x = F.classifier_features(F.as_strokes(s), rec.seq)[None]
+        ref = rec._mean_probabilities(lambda k: ms[k].sess.run(None, {ms[k].inp: x})[0])[0]
+        got = rec._drawing_probabilities(x)
+        assert got.dtype == ref.dtype and np.array_equal(got, ref)
+
+
 def test_predict_and_predict_many_agree(rec, reg):
     S = _samples(reg, 2)
     many = rec.predict_many(S)

@@ -22,8 +22,6 @@ MLP + global max feature) can tell corners, lines and curves apart.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
@@ -69,12 +67,9 @@ def as_strokes(strokes) -> list[np.ndarray]:
             continue
         if a.ndim != 2 or a.shape[1] != 3:
             raise ValueError(f"stroke {i} must have shape (N, 3), got {a.shape}")
-        # one reduction finds any NaN / inf (they make the sum non-finite); only then the exact
-        # test, which also clears a finite stroke whose sum overflows
-        if not math.isfinite(a.sum()):
-            fin = np.isfinite(a)
-            if not fin.all():
-                a = a[fin.all(axis=1)]
+        fin = np.isfinite(a)
+        if not fin.all():
+            a = a[fin.all(axis=1)]
         total += len(a)
         if total > MAX_POINTS:
             raise ValueError(f"too many points (more than {MAX_POINTS})")
