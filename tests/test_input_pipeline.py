@@ -201,3 +201,14 @@ def test_scribble_can_be_turned_off(make_engine):
     eng = make_engine(pipeline={"scribble": False})
     eng.run(sc.frames)
     assert len(eng.strokes(states=("done",))) == 2
+
+
+def test_a_sketch_action_naming_no_block_is_a_rejection_event_like_a_rejected_generate(make_engine):
+    from buildingsketch.engine.io.sketch import run_entries
+
+    eng = make_engine()
+    seen = []
+    eng.events.subscribe("block_rejected", seen.append)
+    run_entries(eng, [{"action": "move", "block": 3, "by": [0.1, 0.0, 0.0]}, {"action": "delete", "block": 1}])
+    assert [(r.entry, r.kind) for r in seen] == [(1, "action"), (2, "action")]
+    assert seen == eng.session.rejected and "entry 3 made no block" in seen[0].reason

@@ -213,6 +213,7 @@ def _run_action(eng: Engine, pos: int, entry: dict, made: dict[int, int], t: flo
             r = Rejection(pos, f"{kind}: entry {n} {why}", (), "action")
             eng.session.rejected.append(r)
             eng.session.say(f"entry {pos}: {r.reason}")
+            eng.events.emit("block_rejected", r)  # as a rejected Generate does (systems/generation.py)
             return t
         if kind == "move":
             actions.move_block(eng, e, by=entry.get("by", (0.0, 0.0, 0.0)))
