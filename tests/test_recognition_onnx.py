@@ -41,3 +41,19 @@ def test_shipped_model_runs_at_several_lengths():
     for T in (1, 16, 64, 96, 400):
         out = s.run(None, {"x": np.zeros((1, T, F.CLS_FEATURES), np.float32)})[0]
         assert out.shape == (1, 32) and np.isfinite(out).all()
+
+
+@pytest.mark.parametrize("width,stride", [(32, 1), (16, 2)])
+def test_outline_model_export_matches_torch_and_stride_halves_the_positions(tmp_path, width, stride):
+    from buildingsketch.engine.recognition import geometry as G
+    from buildingsketch.engine.recognition.outline_model import OUTLINE_CHANNELS, OUTLINE_FILE
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    net = train._outline_net(width, stride)().eval()
+    x = torch.from_numpy(np.random.default_rng(2).normal(size=(2, OUTLINE_CHANNELS, G.RING)).astype(np.float32))
+    assert net.a(net.inp(x)).shape == (2, width, G.RING // stride)
+    train.export_outline(net, tmp_path, log=lambda m: None)  # raises where ONNX and torch differ
+    s = ort.InferenceSession(str(tmp_path / OUTLINE_FILE), providers=["CPUExecutionProvider"])
+    with torch.no_grad():
+        np.testing.assert_allclose(s.run(None, {"x": x.numpy()})[0], net(x).numpy(), atol=1e-4)

@@ -226,11 +226,13 @@ def _torch_models():
     return Embedder, PointNetSeg
 
 
-def _outline_net(width: int = None):
+def _outline_net(width: int = None, stride: int = 1):
     """The outline model (outline_model.py): four circular 1-D convolutions (kernel 5, dilation
     1, 2, 4, 8: receptive field 61 of the ring's 128 points) with residuals, mean and max pooled
     around the loop, a linear layer to the three mass types. Circular padding is written out
-    (slices and a concat) so that the ONNX graph is plain."""
+    (slices and a concat) so that the ONNX graph is plain. `stride` 2: the input layer takes
+    the ring's points in pairs (kernel 2, stride 2), so the convolutions run on 64 positions
+    (half the cost; receptive field 61 of 64)."""
     import torch
     from torch import nn
 
@@ -242,7 +244,7 @@ def _outline_net(width: int = None):
         def __init__(self):
             super().__init__()
             self.a = nn.LeakyReLU(0.1)
-            self.inp = nn.Conv1d(OUTLINE_CHANNELS, C, 1)
+            self.inp = nn.Conv1d(OUTLINE_CHANNELS, C, stride, stride=stride)
             self.dil = (1, 2, 4, 8)
             self.convs = nn.ModuleList([nn.Conv1d(C, C, 5, dilation=d) for d in self.dil])
             self.head = nn.Linear(2 * C, 3)
@@ -287,11 +289,11 @@ def make_outline_data(reg, seed: int, n_human: int, n_template: int, progress=Tr
     return np.stack(X), np.asarray(y)
 
 
-def train_outline(X, Y, seed, epochs, deadline, progress=True, log=print, width: int = None):
+def train_outline(X, Y, seed, epochs, deadline, progress=True, log=print, width: int = None, stride: int = 1):
     import torch
 
     torch.manual_seed(seed + 2)
-    model = _outline_net(width)()
+    model = _outline_net(width, stride)()
     opt = torch.optim.Adam(model.parameters(), lr=2e-3, weight_decay=1e-5)
     rng = np.random.default_rng([seed, 73])
     batch = 128
@@ -857,6 +859,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--outline-epochs", type=int, default=12)
     parser.add_argument("--outline-width", type=int, default=OUTLINE_C,
                         help="channels of the outline model's convolutions (its cost grows with the square)")
+    parser.add_argument("--outline-stride", type=int, default=1, choices=(1, 2),
+                        help="2: the outline model's input layer takes the ring's points in pairs, so that its "
+                             "convolutions run on 64 positions instead of 128 (half the cost)")
     parser.add_argument("--arbiter-samples", type=int, default=1500,
                         help="human-model samples per mass type for the arbiter (plus half as many from templates)")
     parser.add_argument("--human", type=float, default=0.7,
@@ -939,7 +944,8 @@ def run(args) -> int:
         OX, OY = make_outline_data(reg, args.seed, out_n, out_n // 4, progress)
         log(f"outline data: {len(OX)} outlines ({time.time() - t_start:.0f} s)")
         onet, hist_o = train_outline(OX, OY, args.seed, out_epochs, time.time() + max(budget - (time.time() - t_start), 60),
-                                     progress, log, getattr(args, "outline_width", OUTLINE_C))
+                                     progress, log, getattr(args, "outline_width", OUTLINE_C),
+                                     getattr(args, "outline_stride", 1))
         diffs["outline"] = export_outline(onet, out, log)
     if emb is not None:
         head = {"classes": cls_names[:len(reg) + 1], "weights": np.round(W[:len(reg) + 1], 6).tolist(),
