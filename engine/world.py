@@ -205,6 +205,13 @@ class Engine:
                 "config": self.config.to_dict(), "seed": int(self.config.seed),
                 "libraries": library_versions()}
 
+    def reject(self, r, message: str) -> None:
+        """A Generate, opening or scripted action refused: kept in the session's list, said to the
+        user, and announced (`block_rejected`), the same way wherever it happens."""
+        self.session.rejected.append(r)
+        self.session.say(message)
+        self.events.emit("block_rejected", r)
+
     # -- queries -----------------------------------------------------------------------------
     def component(self, entity: int, ctype):
         with self.active():

@@ -100,12 +100,7 @@ class GenerationSystem(System):
         for e in req.stroke_ids:  # kept for the user to fix, shown marked as rejected
             if esper.entity_exists(e):
                 esper.component_for_entity(e, Stroke).rejected = True
-        self._record(Rejection(req.entry, reason, req.stroke_ids, kind), f"Generate #{req.entry}: {reason}")
-
-    def _record(self, r: Rejection, message: str) -> None:
-        self.session.rejected.append(r)
-        self.session.say(message)
-        self.engine.events.emit("block_rejected", r)
+        self.engine.reject(Rejection(req.entry, reason, req.stroke_ids, kind), f"Generate #{req.entry}: {reason}")
 
     def _plugin_error(self, err: PluginError) -> None:
         self.engine.events.emit("plugin_error", err)
@@ -222,7 +217,7 @@ class GenerationSystem(System):
         self.session.say(f"applied {appearance.wall} / {appearance.window} / {appearance.floor_height:g} m to block {block}")
 
     def _reject_restyle(self, entry: int, reason: str, kind: str = "rejected") -> None:
-        self._record(Rejection(entry, reason, (), kind), reason)
+        self.engine.reject(Rejection(entry, reason, (), kind), reason)
 
     def _apply(self, req: GenerateRequest, fut: Future) -> None:
         status, out, ms = fut.result()

@@ -206,10 +206,8 @@ def cut_loops(engine, req: OpeningRequest) -> None:
         for i, why in refused:
             sid = loops[i][0]
             esper.component_for_entity(sid, Stroke).rejected = True
-            r = Rejection(req.entry, f"opening refused: {why}", (sid,), "rejected")
-            s.rejected.append(r)
-            s.say(f"Generate #{req.entry}: opening refused: {why}")
-            engine.events.emit("block_rejected", r)
+            engine.reject(Rejection(req.entry, f"opening refused: {why}", (sid,), "rejected"),
+                          f"Generate #{req.entry}: opening refused: {why}")
         if ch is not None:
             changes[e] = ch
             consumed += [sid for i, (sid, _f, _xy) in enumerate(loops) if i not in bad]

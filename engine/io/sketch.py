@@ -210,10 +210,8 @@ def _run_action(eng: Engine, pos: int, entry: dict, made: dict[int, int], t: flo
         e = made.get(n)
         if e is None or not eng.component(e, Primitive).alive:
             why = "was deleted" if e is not None else "made no block"
-            r = Rejection(pos, f"{kind}: entry {n} {why}", (), "action")
-            eng.session.rejected.append(r)
-            eng.session.say(f"entry {pos}: {r.reason}")
-            eng.events.emit("block_rejected", r)  # as a rejected Generate does (systems/generation.py)
+            reason = f"{kind}: entry {n} {why}"
+            eng.reject(Rejection(pos, reason, (), "action"), f"entry {pos}: {reason}")
             return t
         if kind == "move":
             actions.move_block(eng, e, by=entry.get("by", (0.0, 0.0, 0.0)))
