@@ -49,15 +49,24 @@ def test_scores_are_the_members_mean(rec, reg):
     assert max(float(np.abs(e - each[0]).max()) for e in each[1:]) > 1e-3
 
 
-def test_one_drawing_probabilities_are_the_members_mean_bit_for_bit(rec, reg):
-    """predict's one-array softmax gives exactly _mean_probabilities' numbers (the benchmarks
-    and recordings of earlier rounds depend on the last bit, not on a tolerance)."""
+def test_stacked_softmax_is_the_members_own_probabilities_summed_bit_for_bit(rec, reg):
+    """_mean_probabilities' one-array softmax gives exactly the numbers of each member's own
+    softmax (probabilities()) summed in member order, for one drawing (predict) and for a batch
+    (scores): the benchmarks and recordings of earlier rounds depend on the last bit."""
     ms = rec._members
-    for s in _samples(reg, 3):
-        x = F.classifier_features(F.as_strokes(s), rec.seq)[None]
-        ref = rec._mean_probabilities(lambda k: ms[k].sess.run(None, {ms[k].inp: x})[0])[0]
-        got = rec._drawing_probabilities(x)
+    feats = [F.classifier_features(F.as_strokes(s), rec.seq) for s in _samples(reg, 3)]
+    for f in feats[:12]:
+        x = f[None]
+        embs = [m.sess.run(None, {m.inp: x})[0] for m in ms]
+        ref = rec.probabilities(embs[0], 0)
+        for k in range(1, len(ms)):
+            ref += rec.probabilities(embs[k], k)
+        ref = ref * (1.0 / len(ms))
+        got = rec._mean_probabilities(lambda k: embs[k])
         assert got.dtype == ref.dtype and np.array_equal(got, ref)
+    embs = [rec.embed(feats, k) for k in range(len(ms))]
+    ref = sum((rec.probabilities(embs[k], k) for k in range(1, len(ms))), rec.probabilities(embs[0], 0)) * (1.0 / len(ms))
+    assert np.array_equal(rec.scores(feats), ref)
 
 
 def test_predict_and_predict_many_agree(rec, reg):

@@ -282,11 +282,18 @@ class Recognizer:
         return out
 
     def _mean_probabilities(self, emb_of) -> np.ndarray:
-        """The mean over the ensemble's members of probabilities(emb_of(k), k)."""
-        P = self.probabilities(emb_of(0), 0)
-        for k in range(1, len(self._members)):
-            P += self.probabilities(emb_of(k), k)
-        return P * (1.0 / len(self._members))
+        """The mean over the ensemble's members of probabilities(emb_of(k), k): the members'
+        logits stacked into one (members, K, C) array, so that the softmax is one set of numpy
+        calls (for one drawing that is most of its cost), then summed in member order."""
+        ms = self._members
+        L = np.concatenate([(emb_of(k) @ m.WT + m.mask)[None] for k, m in enumerate(ms)])  # np.stack: slower
+        L -= L.max(axis=2, keepdims=True)
+        np.exp(L, out=L)
+        L /= L.sum(axis=2, keepdims=True)
+        P = L[0].copy()
+        for k in range(1, len(ms)):
+            P += L[k]
+        return P * (1.0 / len(ms))
 
     def scores(self, feats: list[np.ndarray]) -> np.ndarray:
         """(K, n_types + 1) probabilities over the registered types plus the background class:
@@ -342,7 +349,6 @@ class Recognizer:
             m.W, m.valid = W, valid
             m.WT = np.ascontiguousarray((m.scale * W).T)  # scaled, for one matmul
             m.mask = np.where(valid, 0.0, -np.inf).astype(np.float32)[None]
-        self._masks = np.concatenate([m.mask for m in self._members])
         # the mass types the arbiter knows, by their index among the registered types
         self._mass_idx = None
         if self.arbiter is not None and all(n in self.names for n in self.arbiter.classes):
@@ -375,22 +381,10 @@ class Recognizer:
         f = F.classifier_features(st, self.seq, keep)
         if f is None or not self.names:
             return self._empty(st)
-        return self._decide(self._drawing_probabilities(f[None]), st, keep)
-
-    def _drawing_probabilities(self, x: np.ndarray) -> np.ndarray:
-        """_mean_probabilities for one drawing's features x (1, T, F), the same numbers in fewer
-        numpy calls (each session run directly: embed's batching costs ~10 us a member; the
-        members' softmaxes as the rows of one array)."""
+        x = f[None]  # one drawing: each session run directly (embed's batching costs ~10 us a member)
         ms = self._members
-        L = np.concatenate([m.sess.run(None, {m.inp: x})[0] @ m.WT for m in ms])
-        L += self._masks
-        L -= L.max(axis=1, keepdims=True)
-        np.exp(L, out=L)
-        L /= L.sum(axis=1, keepdims=True)
-        P = L[0].copy()
-        for k in range(1, len(ms)):  # summed in member order, as _mean_probabilities does
-            P += L[k]
-        return P * (1.0 / len(ms))
+        p = self._mean_probabilities(lambda k: ms[k].sess.run(None, {ms[k].inp: x})[0])[0]
+        return self._decide(p, st, keep)
 
     def _second_opinion(self, p: np.ndarray, st, top=None) -> tuple[np.ndarray, np.ndarray | None]:
         """The geometric arbiter (geometry.py) re-divides the probability the LSTM gives the
